@@ -1,0 +1,59 @@
+"""Shared fixtures: the underdrive layout, its reduced model, short runs built in code, and
+figure cleanup. Runs are cached per session: several tests read the same run."""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+
+from twin.layout import load_layout
+from twin.reduced import build_reduced
+from twin.sim import Controller, RunSpec, ShiftCommand, run
+from twin.units import rad_s_from_rpm
+
+
+@pytest.fixture(scope="session")
+def layout():
+    return load_layout("underdrive")
+
+
+@pytest.fixture(scope="session")
+def reduced(layout):
+    return build_reduced(layout, layout.nominal())
+
+
+def make_spec(layout, *, initial_gear="gear1", shifts=(), clutch_model="ideal", duration_s=1.0,
+              start="steady", timestep_s=1e-4, params=None, load_torque_Nm=2.26, settle_window_s=0.01):
+    c = layout.controller
+    return RunSpec(layout=layout, params=params or layout.nominal(), duration_s=duration_s, timestep_s=timestep_s,
+                   initial_gear=initial_gear,
+                   controller=Controller(c.kp, c.ki, 0.0, c.torque_limit_Nm, rad_s_from_rpm(269.0)),
+                   load_torque_Nm=load_torque_Nm, clutch_model=clutch_model, start=start,
+                   shifts=tuple(ShiftCommand(t, g) for t, g in shifts), settle_window_s=settle_window_s)
+
+
+@functools.lru_cache(maxsize=None)
+def cached_run(kind: str):
+    lay = load_layout("underdrive")
+    specs = {
+        # 3 s after the shift: the PI loop (damping ratio 0.12 in gear 2) has settled to 1e-4
+        "ideal_up": make_spec(lay, shifts=[(0.5, "gear2")], duration_s=3.5),
+        "ideal_down": make_spec(lay, initial_gear="gear2", shifts=[(0.5, "gear1")], duration_s=3.5),
+        "friction_up": make_spec(lay, shifts=[(0.5, "gear2")], clutch_model="friction", duration_s=3.5),
+        "friction_down": make_spec(lay, initial_gear="gear2", shifts=[(0.5, "gear1")], clutch_model="friction",
+                                   duration_s=3.5),
+        "neutral_tieup": make_spec(lay, shifts=[(0.3, "neutral"), (0.5, "tieup")], duration_s=1.0),
+    }
+    return run(specs[kind])
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    plt.close("all")

@@ -1,0 +1,118 @@
+"""The command line end to end, and its answer to bad input: one line naming the file, the field
+and what was expected, exit code 2, no traceback, nothing written."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from twin.cli import main
+from twin.errors import TwinInputError
+from twin.scenario import list_scenarios, load_scenario
+
+SHORT = """
+name = "short"
+model = "underdrive"
+[run]
+duration_s = 0.3
+initial_gear = "gear1"
+start = "steady"
+[clutch]
+model = "ideal"
+[[shifts]]
+t_s = 0.1
+to = "gear2"
+"""
+
+
+def _write(tmp_path: Path, text: str, name="s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_run_writes_traces_summary_and_plots(tmp_path):
+    sc = _write(tmp_path, SHORT)
+    out = tmp_path / "out"
+    assert main(["run", str(sc), "--out", str(out)]) == 0
+    with open(out / "traces.csv") as fh:
+        header = next(csv.reader(fh))
+    assert header[0] == "time_s"
+    for m in ("sun", "carrier", "ring1", "ring2", "planet1", "planet2"):
+        assert f"{m}_speed_rpm" in header
+    for t in ("motor_torque_Nm", "load_torque_Nm", "C_ru1_torque_Nm", "C_ru2_torque_Nm"):
+        assert t in header
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["gear_ratios"]["gear1"] == pytest.approx(3.9958, abs=5e-5)
+    (shift,) = summ["shifts"]
+    assert shift["from"] == "gear1" and shift["to"] == "gear2" and shift["t_s"] == 0.1
+    assert set(shift["jump"]) >= {"analytic", "mujoco"}
+    assert set(shift["jump"]["analytic"]) == {"sun", "carrier", "ring1", "ring2", "planet1", "planet2"}
+    assert shift["max_rel_error"] < 1e-3
+    for png in ("speeds.png", "ring_planet_speeds.png", "torques.png", "speed_ratio.png"):
+        assert (out / png).stat().st_size > 1000
+    assert not list(tmp_path.glob(".out.partial-*")), "temporary folder left behind"
+
+
+def test_params_json_has_paper_keys(tmp_path, capsys):
+    assert main(["params", str(_write(tmp_path, SHORT + "\n[params]\ntau_c_r2 = 4.5\n")), "--json"]) == 0
+    params = json.loads(capsys.readouterr().out)
+    for key in ("r_s1", "r_p1", "r_r1", "r_s2", "r_p2", "r_r2", "I_s1", "I_s2", "I_c", "I_r1", "I_r2", "I_p1",
+                "I_p2", "m_p1", "m_p2", "n_planets", "c_s", "c_c", "tau_c_r1", "tau_c_r2", "tau_l",
+                "controller", "set_speed_rad_s", "shifts", "timestep_s", "clutch_model"):
+        assert key in params, key
+    assert params["tau_c_r2"] == 4.5   # the override reached the resolved set
+
+
+def test_jump_prints_table(tmp_path, capsys):
+    assert main(["jump", str(_write(tmp_path, SHORT))]) == 0
+    out = capsys.readouterr().out
+    assert "analytic rpm" in out and "MuJoCo rpm" in out and "ring2" in out
+
+
+BAD = [
+    ("syntax", "name = \n", "syntax"),
+    ("unknown key", SHORT.replace("[clutch]", "[clutch]\nmodle = 1"), "did you mean 'model'"),
+    ("unknown table", SHORT + "\n[contoller]\nkp = 1\n", "did you mean 'controller'"),
+    ("unknown param", SHORT + "\n[params]\nI_c1 = 1.0\n", "params.I_c1"),
+    ("wrong type", SHORT.replace("duration_s = 0.3", 'duration_s = "long"'), "run.duration_s"),
+    ("zero inertia", SHORT + "\n[params]\nI_c = 0.0\n", "params.I_c: expected a positive"),
+    ("negative radius", SHORT + "\n[params]\nr_p2 = -0.01\n", "params.r_p2"),
+    ("radii break geometry", SHORT + "\n[params]\nr_r1 = 0.08\n", "r_r1 = r_s1 + 2 r_p1"),
+    ("shift to current gear", SHORT.replace('to = "gear2"', 'to = "gear1"'), "already engaged"),
+    ("shift to unknown gear", SHORT.replace('to = "gear2"', 'to = "gear3"'), "unknown gear 'gear3'"),
+    ("shift outside run", SHORT.replace("t_s = 0.1", "t_s = 5.0"), "shifts[0].t_s"),
+    ("timestep too large", SHORT.replace("start = ", "timestep_s = 5e-4\nstart = "), "too large for the clutch locks"),
+    ("kd nonzero", SHORT + "\n[controller]\nkd = -9.9659\n", "controller.kd"),
+    ("missing file", None, "no such scenario file"),
+]
+
+
+@pytest.mark.parametrize("label,text,needle", BAD, ids=[b[0] for b in BAD])
+def test_bad_scenario_one_line_exit_2(tmp_path, capsys, label, text, needle):
+    path = tmp_path / "missing.toml" if text is None else _write(tmp_path, text)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert str(path) in err and needle in err, err
+    assert not out.exists(), "output folder written for a bad scenario"
+
+
+def test_bad_input_no_traceback_through_the_console_script(tmp_path):
+    path = _write(tmp_path, SHORT + "\n[params]\nI_c = -1\n")
+    proc = subprocess.run([sys.executable, "-m", "twin", "run", str(path), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("path", list_scenarios(), ids=lambda p: p.stem)
+def test_every_scenario_parses(path):
+    sc = load_scenario(path)
+    assert sc.spec.duration_s > 0

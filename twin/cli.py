@@ -1,0 +1,200 @@
+"""The command line: ``python -m twin`` or ``twin``.
+
+Bad input ends in one line, ``twin: error: <file>: <field>: <what was expected>``, and exit code
+2; a fault during a run (MuJoCo warning, non-finite state) in one line and exit code 3. Nothing is
+written to an output folder unless the whole result was produced.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+EXIT_INPUT = 2
+EXIT_RUN = 3
+
+
+def _run_scenario(path):
+    from twin.scenario import load_scenario
+    from twin.sim import run
+
+    scenario = load_scenario(path)
+    return scenario, run(scenario.spec)
+
+
+def cmd_run(args) -> int:
+    from twin import plots
+    from twin.compare import compare_jumps
+    from twin.outputs import staged_output, write_csv, write_json
+    from twin.report import gear_ratios, summary, traces
+
+    t0 = time.perf_counter()
+    scenario, result = _run_scenario(args.scenario)
+    jumps = compare_jumps(result)
+    summ = summary(scenario, result, jumps)
+    summ["wall_time_s"] = time.perf_counter() - t0
+    tr = traces(result, scenario.output_rate_hz)
+    shift_times = [s.t_s for s in scenario.spec.shifts]
+    figures = plots.run_figures(tr, shift_times, gear_ratios(scenario), title=scenario.name)
+    with staged_output(Path(args.out)) as tmp:
+        write_csv(tmp / "traces.csv", tr.columns)
+        for name, fig in figures.items():
+            fig.savefig(tmp / name, dpi=110)
+        write_json(tmp / "summary.json", summ)
+    print(f"wrote {args.out}/traces.csv, summary.json and {len(figures)} plots "
+          f"({len(jumps)} shift(s), max relative jump error "
+          f"{max((j.max_rel_error for j in jumps), default=0.0):.2e})")
+    return 0
+
+
+def cmd_jump(args) -> int:
+    from twin.compare import compare_jumps
+    from twin.report import jump_table
+
+    _, result = _run_scenario(args.scenario)
+    print(jump_table(compare_jumps(result)))
+    return 0
+
+
+def cmd_params(args) -> int:
+    from twin.report import resolved_parameters
+    from twin.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    params = resolved_parameters(scenario)
+    if args.json:
+        print(json.dumps(params, indent=2))
+    else:
+        for k, v in params.items():
+            unit = scenario.layout.parameters[k].unit if k in scenario.layout.parameters else ""
+            print(f"{k:<18} {v}{' ' + unit if unit and unit != '1' else ''}")
+    return 0
+
+
+def cmd_model(args) -> int:
+    from twin.layout import MODELS_DIR, load_layout
+    from twin.mjcf import ControllerGains, build_xml
+
+    layout = load_layout(args.name)
+    c = layout.controller
+    first_gear = next(iter(layout.gears))
+    xml = build_xml(layout, layout.nominal(), gains=ControllerGains(c.kp, c.ki, c.torque_limit_Nm),
+                    active_clutches=layout.gears[first_gear])
+    target = MODELS_DIR / layout.name / f"{layout.name}.xml"
+    if args.write:
+        target.write_text(xml)
+        print(f"wrote {target}")
+        return 0
+    if args.check:
+        same = target.exists() and target.read_text() == xml
+        print(f"{target}: {'up to date' if same else 'differs from layout.toml; run: python -m twin model ' + layout.name + ' --write'}")
+        return 0 if same else 1
+    sys.stdout.write(xml)
+    return 0
+
+
+def cmd_controller(args) -> int:
+    from twin import control
+    from twin.reduced import build_reduced
+    from twin.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    layout, spec = scenario.layout, scenario.spec
+    red = build_reduced(layout, spec.params)
+    table3 = (layout.controller.kp, layout.controller.ki, args.table3_kd)
+    rows = []
+    for gear in scenario.layout.gears:
+        try:
+            control.reflected_plant(red, gear)
+        except ValueError:
+            continue
+        used = control.analyse(red, gear, spec.controller.kp, spec.controller.ki, 0.0, None)
+        rows.append({"gear": gear, "used": used.to_json(),
+                     "table3_unfiltered": control.analyse(red, gear, *table3, None).to_json(),
+                     "table3_filtered": [control.analyse(red, gear, *table3, N).to_json() for N in args.filters],
+                     "table3_max_stable_filter_rad_s": control.max_stable_filter(red, gear, *table3)})
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    for r in rows:
+        u = r["used"]
+        print(f"{r['gear']}: J = {u['inertia_kgm2']:.6g} kg m^2, c = {u['damping_Nms']:.3g} N m s/rad seen from the input")
+        poles = ", ".join(f"{p[0]:.3f}{p[1]:+.3f}j" for p in u["poles"])
+        print(f"  used PI kp={u['kp']:g} ki={u['ki']:g}: poles {poles}; stable={u['stable']}; "
+              f"damping ratio {u['damping_ratio']:.3f}")
+        t = r["table3_unfiltered"]
+        poles = ", ".join(f"{p[0]:.3f}{p[1]:+.3f}j" for p in t["poles"])
+        print(f"  Table 3 PID, kd={t['kd']:g}, no derivative filter: poles {poles}; stable={t['stable']}")
+        for f in r["table3_filtered"]:
+            print(f"  Table 3 PID, filter N={f['filter_rad_s']:g} rad/s: stable={f['stable']}, "
+                  f"largest pole real part {max(p[0] for p in f['poles']):.4g}")
+        print(f"  Table 3 PID is stable only for a derivative filter N < {r['table3_max_stable_filter_rad_s']:.4g} rad/s")
+    return 0
+
+
+def cmd_list(args) -> int:
+    from twin.scenario import list_scenarios, load_scenario
+
+    for path in list_scenarios():
+        sc = load_scenario(path)
+        print(f"{path.stem:<24} {sc.description}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="twin", description="Digital twin of multi-speed EV transmissions (MuJoCo).")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a scenario; write traces.csv, summary.json and plots")
+    r.add_argument("scenario", help="scenario file (or the name of one in scenarios/)")
+    r.add_argument("--out", required=True, help="output folder")
+    r.set_defaults(func=cmd_run)
+
+    j = sub.add_parser("jump", help="print the analytic velocity jump beside MuJoCo's for every shift")
+    j.add_argument("scenario")
+    j.set_defaults(func=cmd_jump)
+
+    pa = sub.add_parser("params", help="print every resolved parameter of a scenario (SI units)")
+    pa.add_argument("scenario")
+    pa.add_argument("--json", action="store_true", help="as JSON")
+    pa.set_defaults(func=cmd_params)
+
+    m = sub.add_parser("model", help="print, write or check the generated MJCF of a model")
+    m.add_argument("name", help="model name under models/")
+    g = m.add_mutually_exclusive_group()
+    g.add_argument("--write", action="store_true", help="rewrite models/NAME/NAME.xml")
+    g.add_argument("--check", action="store_true", help="exit 1 unless models/NAME/NAME.xml is up to date")
+    m.set_defaults(func=cmd_model)
+
+    c = sub.add_parser("controller", help="closed-loop poles of the speed controller in each steady gear")
+    c.add_argument("scenario")
+    c.add_argument("--table3-kd", type=float, default=-9.9659, help="the printed derivative gain (Table 3)")
+    c.add_argument("--filters", type=float, nargs="*", default=[100.0, 1.0, 0.01],
+                   help="derivative filter bandwidths N (rad/s) to try with the printed gains")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=cmd_controller)
+
+    ls = sub.add_parser("list", help="list the scenarios in scenarios/")
+    ls.set_defaults(func=cmd_list)
+    return p
+
+
+def main(argv=None) -> int:
+    from twin.errors import TwinInputError, TwinRunError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except TwinInputError as exc:
+        print(f"twin: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except TwinRunError as exc:
+        print(f"twin: run stopped: {exc}", file=sys.stderr)
+        return EXIT_RUN
+
+
+if __name__ == "__main__":
+    sys.exit(main())

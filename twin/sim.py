@@ -1,0 +1,310 @@
+"""Run the twin in MuJoCo: PI-driven input, constant load, clutches switched as topology changes.
+
+A shift at time t releases the off-going clutches and closes the on-coming ones:
+
+* ``ideal``: the on-coming lock (a tendon equality on the clutch's slip coordinate) is enabled at
+  once, re-referenced to the current slip angle;
+* ``friction`` (paper Table 4): the on-coming clutch slips at its torque capacity (an actuator
+  on the slip tendon applies the capacity against the slip) until its slip speed reaches zero,
+  then the lock is enabled and holds. The stop is taken at the step whose next step would
+  cross zero, so the lock closes within one step of the true stop.
+
+Everything the comparison needs is recorded at every step: joint velocities, the applied
+generalized forces (actuators, damping; what MuJoCo used in that step) and each clutch's torque.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from twin.errors import TwinRunError
+from twin.layout import Layout, Params
+from twin.mjcf import ControllerGains, Numerics, build_xml
+from twin.reduced import ReducedModel, build_reduced
+
+CLUTCH_MODELS = ("ideal", "friction")
+STARTS = ("rest", "steady")
+
+# Faults are looked for every this many steps (and at the end of every segment).
+CHECK_EVERY = 200
+
+
+@dataclass(frozen=True)
+class Controller:
+    """PI speed control of the input member. ``kd`` must be 0 (see README, "The controller")."""
+
+    kp: float
+    ki: float
+    kd: float
+    torque_limit_Nm: float
+    set_speed_rad_s: float
+
+
+@dataclass(frozen=True)
+class ShiftCommand:
+    t_s: float
+    to: str
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    layout: Layout
+    params: Params
+    duration_s: float
+    timestep_s: float
+    initial_gear: str
+    controller: Controller
+    load_torque_Nm: float
+    clutch_model: str = "ideal"
+    start: str = "steady"
+    shifts: tuple[ShiftCommand, ...] = ()
+    settle_window_s: float = 0.01
+    numerics: Numerics | None = None
+
+    def numerics_(self) -> Numerics:
+        return self.numerics or Numerics(timestep_s=self.timestep_s)
+
+
+@dataclass
+class ShiftRecord:
+    """What happened at one shift, as step indices into the run's arrays."""
+
+    t_s: float
+    from_gear: str
+    to_gear: str
+    k_switch: int                   # the first step taken in the new clutch state
+    oncoming: tuple[str, ...]
+    offgoing: tuple[str, ...]
+    k_locked: dict[str, int] = field(default_factory=dict)   # step at which each lock closed
+    k_settled: int | None = None    # end of the comparison window
+    truncated: bool = False         # the window was cut by the end of the run or the next shift
+
+
+@dataclass
+class RunResult:
+    spec: RunSpec
+    reduced: ReducedModel
+    model: mujoco.MjModel
+    t: np.ndarray                   # (N+1,) s
+    qvel: np.ndarray                # (N+1, n) rad/s, reduced-model coordinate order
+    f_applied: np.ndarray           # (N, n) generalized applied force used in step k
+    motor_torque: np.ndarray        # (N,) N m on the input
+    load_torque: np.ndarray         # (N,) N m on the output
+    clutch_torque: dict[str, np.ndarray]   # (N,) N m on each clutch's slip coordinate (lock + slip)
+    gear_at_step: list[str]         # gear name in force during step k, per segment start
+    gear_segments: list[tuple[int, str]]   # (first step, gear)
+    shifts: list[ShiftRecord]
+
+    @property
+    def h(self) -> float:
+        return self.spec.timestep_s
+
+
+def compile_model(spec: RunSpec) -> mujoco.MjModel:
+    c = spec.controller
+    gains = ControllerGains(kp=c.kp, ki=c.ki, torque_limit_Nm=c.torque_limit_Nm)
+    closed = spec.layout.gears[spec.initial_gear]
+    xml = build_xml(spec.layout, spec.params, gains=gains, numerics=spec.numerics_(), active_clutches=closed)
+    return mujoco.MjModel.from_xml_string(xml)
+
+
+class _Plant:
+    """Name-based access to the compiled model (never by index)."""
+
+    def __init__(self, model: mujoco.MjModel, reduced: ReducedModel):
+        self.m = model
+        self.reduced = reduced
+        # reduced coordinate i <-> MuJoCo dof
+        self.dof = np.array([model.jnt_dofadr[model.joint(name).id] for name in reduced.coords])
+        self.qadr = np.array([model.jnt_qposadr[model.joint(name).id] for name in reduced.coords])
+        layout = reduced.layout
+        self.lock = {c.name: model.equality(c.name).id for c in layout.clutches}
+        self.slip = {c.name: model.tendon(f"slip_{c.name}").id for c in layout.clutches}
+        self.act_p = model.actuator("motor_p").id
+        self.act_i = model.actuator("motor_i").id
+        self.act_load = model.actuator("load").id
+        self.act_clutch = np.array([model.actuator(f"clutch_{c.name}").id for c in layout.clutches])
+        self.clutch_index = {c.name: i for i, c in enumerate(layout.clutches)}
+        self.input_dof = model.jnt_dofadr[model.joint(layout.input).id]
+        self.output_dof = model.jnt_dofadr[model.joint(layout.output).id]
+        self.input_q = model.jnt_qposadr[model.joint(layout.input).id]
+
+    def slip_speed(self, d: mujoco.MjData, clutch: str) -> float:
+        return float(d.ten_velocity[self.slip[clutch]])
+
+    def close_lock(self, d: mujoco.MjData, clutch: str) -> None:
+        t = self.slip[clutch]
+        e = self.lock[clutch]
+        mujoco.mj_kinematics(self.m, d)
+        mujoco.mj_tendon(self.m, d)
+        self.m.eq_data[e, 0] = d.ten_length[t] - self.m.tendon_length0[t]
+        d.eq_active[e] = 1
+
+    def lock_rows(self, d: mujoco.MjData) -> np.ndarray:
+        """For each clutch (layout order), the index of its lock's row in ``efc_force``, or -1.
+
+        Rows are found by type and id, never by position, once per clutch-state change."""
+        mujoco.mj_forward(self.m, d)
+        rows = []
+        for e in self.lock.values():
+            sel = np.flatnonzero((d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (d.efc_id == e))
+            rows.append(int(sel[0]) if len(sel) else -1)
+        return np.array(rows, dtype=int)
+
+
+def steady_state(reduced: ReducedModel, spec: RunSpec) -> tuple[np.ndarray, float]:
+    """Velocities and motor torque of a steady run in the initial gear at the set speed."""
+    layout = reduced.layout
+    v = reduced.steady_velocity(spec.initial_gear, spec.controller.set_speed_rad_s)
+    T = reduced.complement(reduced.topology(spec.initial_gear))
+    f_rest = -spec.load_torque_Nm * reduced.unit(layout.output) - damping_vector(reduced) * v
+    e_in = reduced.unit(layout.input)
+    torque = float(-(T[:, 0] @ f_rest) / (T[:, 0] @ e_in))
+    return v, torque
+
+
+def damping_vector(reduced: ReducedModel) -> np.ndarray:
+    c = np.zeros(len(reduced.coords))
+    for m in reduced.layout.members:
+        if m.damping:
+            c[reduced.index(m.name)] = reduced.params[m.damping]
+    return c
+
+
+def _check(d: mujoco.MjData, plant: _Plant, k: int, h: float) -> None:
+    """Stop with a clear message on MuJoCo warnings or non-finite state."""
+    bad = ~np.isfinite(d.qvel[plant.dof]) | ~np.isfinite(d.qpos[plant.qadr])
+    if bad.any():
+        names = [plant.reduced.coords[i] for i in np.flatnonzero(bad)]
+        raise TwinRunError(f"non-finite state at t = {k * h:.6f} s in {', '.join(names)}")
+    warned = [mujoco.mjtWarning(i).name for i in range(len(d.warning)) if d.warning[i].number > 0]
+    if warned:
+        worst = int(np.argmax(np.abs(d.qacc[plant.dof])))
+        raise TwinRunError(
+            f"MuJoCo warning {', '.join(warned)} by t = {k * h:.6f} s (largest acceleration in "
+            f"{plant.reduced.coords[worst]}); the run was stopped")
+
+
+def run(spec: RunSpec) -> RunResult:
+    layout, h = spec.layout, spec.timestep_s
+    if spec.controller.kd != 0:
+        raise ValueError("controller.kd: the twin's controller is PI; expected kd = 0")
+    reduced = build_reduced(layout, spec.params)
+    model = compile_model(spec)
+    plant = _Plant(model, reduced)
+    d = mujoco.MjData(model)
+    n_steps = int(round(spec.duration_s / h))
+    n = len(reduced.coords)
+
+    # initial state
+    mujoco.mj_resetData(model, d)
+    for c in layout.clutches:
+        d.eq_active[plant.lock[c.name]] = 1 if c.name in layout.gears[spec.initial_gear] else 0
+        model.eq_data[plant.lock[c.name], 0] = 0.0
+    if spec.start == "steady":
+        v0, torque0 = steady_state(reduced, spec)
+        d.qvel[plant.dof] = v0
+        if spec.controller.ki == 0:
+            raise ValueError("start = 'steady' needs controller.ki > 0 to hold the steady torque")
+        d.act[model.actuator_actadr[plant.act_i]] = d.qpos[plant.input_q] + torque0 / spec.controller.ki
+    ctrl = spec.controller
+    d.ctrl[plant.act_p] = ctrl.set_speed_rad_s
+    d.ctrl[plant.act_i] = ctrl.set_speed_rad_s
+    d.ctrl[plant.act_load] = -spec.load_torque_Nm
+    mujoco.mj_forward(model, d)
+
+    t = np.arange(n_steps + 1) * h
+    nv, nu = model.nv, model.nu
+    qvel_all = np.empty((n_steps + 1, nv))
+    frc_act = np.empty((n_steps, nv))
+    frc_pas = np.empty((n_steps, nv))
+    frc_app = np.empty((n_steps, nv))
+    act_force = np.empty((n_steps, nu))
+    qvel_all[0] = d.qvel
+
+    shift_steps = {}
+    for s in sorted(spec.shifts, key=lambda s: s.t_s):
+        shift_steps.setdefault(int(math.ceil(s.t_s / h - 1e-9)), s)
+    gear = spec.initial_gear
+    segments = [(0, gear)]
+    records: list[ShiftRecord] = []
+    slipping: dict[str, tuple[float, ShiftRecord]] = {}   # clutch -> (slip speed at engagement, its shift)
+    rows = plant.lock_rows(d)
+    has_row, rows_sel = rows >= 0, rows[rows >= 0]
+    lock_all = np.zeros((n_steps, len(layout.clutches)))
+
+    for k in range(n_steps):
+        cmd = shift_steps.get(k)
+        if cmd is not None:
+            before, after = set(layout.gears[gear]), set(layout.gears[cmd.to])
+            rec = ShiftRecord(cmd.t_s, gear, cmd.to, k, tuple(sorted(after - before)), tuple(sorted(before - after)))
+            for c in rec.offgoing:
+                d.eq_active[plant.lock[c]] = 0
+                d.ctrl[plant.act_clutch[plant.clutch_index[c]]] = 0.0
+                slipping.pop(c, None)
+            for c in rec.oncoming:
+                if spec.clutch_model == "ideal":
+                    plant.close_lock(d, c)
+                    rec.k_locked[c] = k
+                else:
+                    s0 = plant.slip_speed(d, c)
+                    if s0 == 0.0:
+                        plant.close_lock(d, c)
+                        rec.k_locked[c] = k
+                        continue
+                    capacity = spec.params[layout.clutch(c).capacity]
+                    d.ctrl[plant.act_clutch[plant.clutch_index[c]]] = -math.copysign(capacity, s0)
+                    slipping[c] = (s0, rec)
+            records.append(rec)
+            gear = cmd.to
+            segments.append((k, gear))
+            rows = plant.lock_rows(d)
+            has_row, rows_sel = rows >= 0, rows[rows >= 0]
+
+        slip_before = {c: plant.slip_speed(d, c) for c in slipping} if slipping else None
+        mujoco.mj_step(model, d)
+        qvel_all[k + 1] = d.qvel
+        frc_act[k] = d.qfrc_actuator
+        frc_pas[k] = d.qfrc_passive
+        frc_app[k] = d.qfrc_applied
+        act_force[k] = d.actuator_force
+        if rows_sel.size:
+            lock_all[k, has_row] = d.efc_force[rows_sel]
+
+        if slipping:
+            for c, (s0, srec) in list(slipping.items()):
+                s = plant.slip_speed(d, c)
+                s_next = s + (s - slip_before[c])   # where one more step would take it
+                if s * s0 <= 0 or s_next * s0 <= 0:
+                    d.ctrl[plant.act_clutch[plant.clutch_index[c]]] = 0.0
+                    plant.close_lock(d, c)
+                    srec.k_locked[c] = k + 1
+                    del slipping[c]
+                    rows = plant.lock_rows(d)
+                    has_row, rows_sel = rows >= 0, rows[rows >= 0]
+        if (k + 1) % CHECK_EVERY == 0 or k + 1 == n_steps:
+            _check(d, plant, k + 1, h)
+
+    dof = plant.dof
+    qvel = qvel_all[:, dof]
+    f_applied = (frc_act + frc_pas + frc_app)[:, dof]
+    lim = spec.controller.torque_limit_Nm
+    motor = np.clip(act_force[:, plant.act_p] + act_force[:, plant.act_i], -lim, lim)
+    load = act_force[:, plant.act_load]
+    clutch_total = lock_all + act_force[:, plant.act_clutch]
+    clutch = {c.name: clutch_total[:, i] for i, c in enumerate(layout.clutches)}
+
+    # comparison windows
+    w = int(round(spec.settle_window_s / h))
+    for i, rec in enumerate(records):
+        start = max(rec.k_locked.values(), default=rec.k_switch)
+        end_limit = records[i + 1].k_switch if i + 1 < len(records) else n_steps
+        rec.k_settled = min(start + w, end_limit)
+        rec.truncated = start + w > end_limit or len(rec.k_locked) < len(rec.oncoming)
+
+    return RunResult(spec, reduced, model, t, qvel, f_applied, motor, load, clutch,
+                     [g for _, g in segments], segments, records)
