@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -51,6 +52,17 @@ class ShiftCommand:
 
 
 @dataclass(frozen=True)
+class StateEvent:
+    """A change of state at a given time: ``apply(reduced, v)`` returns the new joint velocities
+    (reduced-model coordinate order) from the current ones. Used to add a computed velocity jump
+    to a run (the paper's phase 2). Applied after any shift scheduled for the same step."""
+
+    t_s: float
+    apply: Callable[[ReducedModel, np.ndarray], np.ndarray]
+    label: str = "state event"
+
+
+@dataclass(frozen=True)
 class RunSpec:
     layout: Layout
     params: Params
@@ -64,6 +76,7 @@ class RunSpec:
     shifts: tuple[ShiftCommand, ...] = ()
     settle_window_s: float = 0.01
     numerics: Numerics | None = None
+    state_events: tuple[StateEvent, ...] = ()
 
     def numerics_(self) -> Numerics:
         return self.numerics or Numerics(timestep_s=self.timestep_s)
@@ -95,9 +108,10 @@ class RunResult:
     motor_torque: np.ndarray        # (N,) N m on the input
     load_torque: np.ndarray         # (N,) N m on the output
     clutch_torque: dict[str, np.ndarray]   # (N,) N m on each clutch's slip coordinate (lock + slip)
-    gear_at_step: list[str]         # gear name in force during step k, per segment start
     gear_segments: list[tuple[int, str]]   # (first step, gear)
     shifts: list[ShiftRecord]
+    state_events: list[tuple[int, str, np.ndarray, np.ndarray]] = field(default_factory=list)
+    # (step, label, velocities before, velocities after), reduced-model coordinate order
 
     @property
     def h(self) -> float:
@@ -229,6 +243,10 @@ def run(spec: RunSpec) -> RunResult:
     shift_steps = {}
     for s in sorted(spec.shifts, key=lambda s: s.t_s):
         shift_steps.setdefault(int(math.ceil(s.t_s / h - 1e-9)), s)
+    event_steps: dict[int, list[StateEvent]] = {}
+    for ev in spec.state_events:
+        event_steps.setdefault(int(math.ceil(ev.t_s / h - 1e-9)), []).append(ev)
+    event_log: list[tuple[int, str, np.ndarray, np.ndarray]] = []
     gear = spec.initial_gear
     segments = [(0, gear)]
     records: list[ShiftRecord] = []
@@ -264,6 +282,13 @@ def run(spec: RunSpec) -> RunResult:
             segments.append((k, gear))
             rows = plant.lock_rows(d)
             has_row, rows_sel = rows >= 0, rows[rows >= 0]
+
+        for ev in event_steps.get(k, ()):
+            v_before = d.qvel[plant.dof].copy()
+            v_after = np.asarray(ev.apply(reduced, v_before.copy()), dtype=float)
+            d.qvel[plant.dof] = v_after
+            mujoco.mj_forward(model, d)
+            event_log.append((k, ev.label, v_before, v_after))
 
         slip_before = {c: plant.slip_speed(d, c) for c in slipping} if slipping else None
         mujoco.mj_step(model, d)
@@ -307,4 +332,4 @@ def run(spec: RunSpec) -> RunResult:
         rec.truncated = start + w > end_limit or len(rec.k_locked) < len(rec.oncoming)
 
     return RunResult(spec, reduced, model, t, qvel, f_applied, motor, load, clutch,
-                     [g for _, g in segments], segments, records)
+                     segments, records, event_log)
