@@ -56,6 +56,55 @@ class ControllerGains:
     torque_limit_Nm: float
 
 
+DRIVE_ROTOR = "drive_rotor"   # body/joint of the drive motor's rotor when the input shaft is compliant
+LOAD_ROTOR = "load_rotor"     # likewise for the load motor on the output
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """A shaft between a motor's rotor and a member (``side`` 'input' or 'output'): the motor, its
+    torque and its encoder sit on the rotor. ``stiffness`` > 0 makes it a torsion spring (with a
+    free play of ``dead_band`` rad around zero twist); ``stiffness`` = 0 with ``dead_band`` > 0
+    makes it a rigid coupling with that much backlash (a tendon limit)."""
+
+    side: str
+    rotor_inertia: float   # kg m^2
+    stiffness: float = 0.0   # N m/rad
+    damping: float = 0.0     # N m s/rad
+    dead_band: float = 0.0   # rad, total
+
+    def __post_init__(self):
+        if self.side not in ("input", "output"):
+            raise ValueError(f"side: expected 'input' or 'output', got {self.side!r}")
+        if not self.rotor_inertia > 0:
+            raise ValueError("rotor_inertia: expected > 0")
+        if self.stiffness <= 0 and self.dead_band <= 0:
+            raise ValueError("a coupling needs stiffness > 0 or dead_band > 0")
+
+
+@dataclass(frozen=True)
+class ModelMods:
+    """Changes to the nominal model that MuJoCo expresses directly (the effect library's)."""
+
+    extra_damping: tuple[tuple[str, float], ...] = ()   # (member, N m s/rad) added to its bearing
+    frictionloss: tuple[tuple[str, float], ...] = ()    # (member, N m) Coulomb bearing friction
+    slip_damping: float = 0.0                            # N m s/rad of every clutch while it slips/opens
+    couplings: tuple[Coupling, ...] = ()
+    load_viscous: float = 0.0                            # N m s/rad: load torque grows with output speed
+    clutch_ramp_s: float = 0.0                           # first-order rise time of clutch capacity
+
+    def coupling(self, side: str) -> Coupling | None:
+        return next((c for c in self.couplings if c.side == side), None)
+
+
+def drive_joint(layout: Layout, mods: ModelMods) -> str:
+    return DRIVE_ROTOR if mods.coupling("input") else layout.input
+
+
+def load_joint(layout: Layout, mods: ModelMods) -> str:
+    return LOAD_ROTOR if mods.coupling("output") else layout.output
+
+
 def _f(x: float) -> str:
     return f"{x:.10g}"
 
@@ -74,9 +123,13 @@ def planet_joints(layout: Layout, params: Params) -> list[str]:
 
 
 def build_xml(layout: Layout, params: Params, *, gains: ControllerGains, numerics: Numerics = Numerics(),
-              active_clutches: tuple[str, ...] = ()) -> str:
+              active_clutches: tuple[str, ...] = (), mods: ModelMods = ModelMods()) -> str:
     """The MJCF text of ``layout`` with ``params``; ``active_clutches`` start locked."""
     h = numerics.timestep_s
+    extra_damping = dict(mods.extra_damping)
+    frictionloss = dict(mods.frictionloss)
+    drive, load = drive_joint(layout, mods), load_joint(layout, mods)
+    limit = f' actuatorfrcrange="{_f(-gains.torque_limit_Nm)} {_f(gains.torque_limit_Nm)}"'
     n = params.n_planets()
     mesh_tc = numerics.mesh_timeconst_steps * h
     lock_tc = numerics.lock_timeconst_steps * h
@@ -112,11 +165,22 @@ def build_xml(layout: Layout, params: Params, *, gains: ControllerGains, numeric
     w("  </default>")
     w("")
     w("  <worldbody>")
+    for coupling, name in ((mods.coupling("input"), DRIVE_ROTOR), (mods.coupling("output"), LOAD_ROTOR)):
+        if coupling is None:
+            continue
+        _, ixx = _disk_inertia(coupling.rotor_inertia, 0.03)
+        w(f"    <!-- {name}: the {coupling.side} motor's rotor, inertia {_f(coupling.rotor_inertia)} kg m^2, coupled to"
+          f" {layout.input if coupling.side == 'input' else layout.output} by the tendon shaft_{coupling.side} -->")
+        w(f'    <body name="{name}" pos="0 0 {-0.1 if coupling.side == "input" else 0.15}">')
+        w(f'      <joint name="{name}"{limit if name == drive else ""}/>')
+        w(f'      <inertial pos="0 0 0" mass="{_f(2 * coupling.rotor_inertia / 0.03**2)}" '
+          f'diaginertia="{_f(ixx)} {_f(ixx)} {_f(coupling.rotor_inertia)}"/>')
+        w("    </body>")
     for member in layout.members:
-        damping = params[member.damping] if member.damping else 0.0
-        extra = ""
-        if member.name == layout.input:
-            extra = f' actuatorfrcrange="{_f(-gains.torque_limit_Nm)} {_f(gains.torque_limit_Nm)}"'
+        damping = (params[member.damping] if member.damping else 0.0) + extra_damping.get(member.name, 0.0)
+        extra = limit if member.name == drive else ""
+        if member.name in frictionloss:
+            extra += f' frictionloss="{_f(frictionloss[member.name])}"'
         w(f'    <body name="{member.name}">')
         dnote = f" {member.damping} = {_f(damping)} N m s/rad" if member.damping else " no bearing damping"
         w(f"      <!-- {member.name}: hinge about the common axis;{dnote} -->")
@@ -173,9 +237,25 @@ def build_xml(layout: Layout, params: Params, *, gains: ControllerGains, numeric
         parts = " - ".join(f"q_{m}" for m in c.direction())
         w(f"    <!-- Slip coordinate of clutch {c.name} ({c.kind}): {parts}. Its lock holds it; while the clutch")
         w(f"         slips, the actuator clutch_{c.name} applies the slipping torque along it. -->")
-        w(f'    <fixed name="slip_{c.name}">')
+        drag = f' damping="{_f(mods.slip_damping)}"' if mods.slip_damping else ""
+        w(f'    <fixed name="slip_{c.name}"{drag}>')
         for m, coef in c.direction().items():
             w(f'      <joint joint="{m}" coef="{_f(coef)}"/>')
+        w("    </fixed>")
+    for coupling, name in ((mods.coupling("input"), DRIVE_ROTOR), (mods.coupling("output"), LOAD_ROTOR)):
+        if coupling is None:
+            continue
+        member = layout.input if coupling.side == "input" else layout.output
+        half = coupling.dead_band / 2
+        if coupling.stiffness > 0:
+            attrs = (f' stiffness="{_f(coupling.stiffness)}" damping="{_f(coupling.damping)}"'
+                     f' springlength="{_f(-half)} {_f(half)}"')
+        else:
+            attrs = f' damping="{_f(coupling.damping)}" limited="true" range="{_f(-half)} {_f(half)}"'
+        w(f"    <!-- shaft_{coupling.side}: twist q_{name} - q_{member}; torsion spring with a dead band, or backlash -->")
+        w(f'    <fixed name="shaft_{coupling.side}"{attrs}>')
+        w(f'      <joint joint="{name}" coef="1"/>')
+        w(f'      <joint joint="{member}" coef="-1"/>')
         w("    </fixed>")
     w("  </tendon>")
     w("")
@@ -197,14 +277,21 @@ def build_xml(layout: Layout, params: Params, *, gains: ControllerGains, numeric
     w("         speed (rad/s) as control. motor_p: kv (w_set - w); motor_i integrates w_set into its activation")
     w("         (a reference angle) and pushes kp (reference - angle) = Ki * integral of the speed error.")
     w(f"         The joint's actuatorfrcrange clamps their sum to the motor's torque limit. -->")
-    w(f'    <velocity name="motor_p" joint="{layout.input}" kv="{_f(gains.kp)}"/>')
-    w(f'    <intvelocity name="motor_i" joint="{layout.input}" kp="{_f(gains.ki)}" actrange="-1e9 1e9"/>')
-    w(f"    <!-- Load motor on {layout.output}: its control is the torque it applies (N m; negative brakes). -->")
-    w(f'    <motor name="load" joint="{layout.output}"/>')
+    w(f'    <velocity name="motor_p" joint="{drive}" kv="{_f(gains.kp)}"/>')
+    w(f'    <intvelocity name="motor_i" joint="{drive}" kp="{_f(gains.ki)}" actrange="-1e9 1e9"/>')
+    w("    <!-- Open-loop drive torque (N m), used instead of the PI when a run replays a recorded torque. -->")
+    w(f'    <motor name="drive_torque" joint="{drive}"/>')
+    w(f"    <!-- Load motor on {load}: its control is the torque it applies (N m; negative brakes), less")
+    w(f"         {_f(mods.load_viscous)} N m s/rad times the output speed. -->")
+    w(f'    <general name="load" joint="{load}" gainprm="1" biastype="affine" biasprm="0 0 {_f(-mods.load_viscous)}"/>')
     for c in layout.clutches:
         w(f"    <!-- Slipping torque of clutch {c.name} on its slip coordinate (N m): the twin sets it to")
         w(f"         -{c.capacity} sign(slip speed) while the clutch engages by friction, else 0. -->")
-        w(f'    <motor name="clutch_{c.name}" tendon="slip_{c.name}"/>')
+        if mods.clutch_ramp_s > 0:
+            w(f'    <general name="clutch_{c.name}" tendon="slip_{c.name}" dyntype="filterexact"'
+              f' dynprm="{_f(mods.clutch_ramp_s)}" gainprm="1"/>')
+        else:
+            w(f'    <motor name="clutch_{c.name}" tendon="slip_{c.name}"/>')
     w("  </actuator>")
     w("</mujoco>")
     return "\n".join(out) + "\n"

@@ -24,7 +24,7 @@ import numpy as np
 
 from twin.errors import TwinRunError
 from twin.layout import Layout, Params
-from twin.mjcf import ControllerGains, Numerics, build_xml
+from twin.mjcf import ControllerGains, ModelMods, Numerics, build_xml, drive_joint, load_joint
 from twin.reduced import ReducedModel, build_reduced
 
 CLUTCH_MODELS = ("ideal", "friction")
@@ -63,6 +63,27 @@ class StateEvent:
 
 
 @dataclass(frozen=True)
+class DriveTorque:
+    """An open-loop drive torque history (replaces the PI): linear between samples, held beyond."""
+
+    t_s: np.ndarray
+    torque_Nm: np.ndarray
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        return np.interp(t, self.t_s, self.torque_Nm)
+
+
+@dataclass(frozen=True)
+class Ripple:
+    """A torque ripple A sin(order * angle) on a member (not part of the effect library: the test
+    bench uses it for out-of-library cases). Applied from Python at every step."""
+
+    member: str
+    amplitude_Nm: float
+    order: float
+
+
+@dataclass(frozen=True)
 class RunSpec:
     layout: Layout
     params: Params
@@ -77,6 +98,12 @@ class RunSpec:
     settle_window_s: float = 0.01
     numerics: Numerics | None = None
     state_events: tuple[StateEvent, ...] = ()
+    mods: ModelMods = ModelMods()          # model changes (effect library)
+    engage_delay_s: float = 0.0            # on-coming clutches start to engage this long after the command
+    impulsive_interval_s: float | None = None   # on-coming clutches stop their ring within this interval
+    drive_torque: DriveTorque | None = None     # replay a torque instead of the PI
+    preroll_s: float = 0.0                 # simulated before t = 0 in the initial gear, not recorded
+    ripples: tuple[Ripple, ...] = ()
 
     def numerics_(self) -> Numerics:
         return self.numerics or Numerics(timestep_s=self.timestep_s)
@@ -108,6 +135,8 @@ class RunResult:
     motor_torque: np.ndarray        # (N,) N m on the input
     load_torque: np.ndarray         # (N,) N m on the output
     clutch_torque: dict[str, np.ndarray]   # (N,) N m on each clutch's slip coordinate (lock + slip)
+    drive_speed: np.ndarray         # (N+1,) rad/s of the drive motor's joint (its encoder)
+    load_speed: np.ndarray          # (N+1,) rad/s of the load motor's joint
     gear_segments: list[tuple[int, str]]   # (first step, gear)
     shifts: list[ShiftRecord]
     state_events: list[tuple[int, str, np.ndarray, np.ndarray]] = field(default_factory=list)
@@ -122,14 +151,15 @@ def compile_model(spec: RunSpec) -> mujoco.MjModel:
     c = spec.controller
     gains = ControllerGains(kp=c.kp, ki=c.ki, torque_limit_Nm=c.torque_limit_Nm)
     closed = spec.layout.gears[spec.initial_gear]
-    xml = build_xml(spec.layout, spec.params, gains=gains, numerics=spec.numerics_(), active_clutches=closed)
+    xml = build_xml(spec.layout, spec.params, gains=gains, numerics=spec.numerics_(), active_clutches=closed,
+                    mods=spec.mods)
     return mujoco.MjModel.from_xml_string(xml)
 
 
 class _Plant:
     """Name-based access to the compiled model (never by index)."""
 
-    def __init__(self, model: mujoco.MjModel, reduced: ReducedModel):
+    def __init__(self, model: mujoco.MjModel, reduced: ReducedModel, mods: ModelMods):
         self.m = model
         self.reduced = reduced
         # reduced coordinate i <-> MuJoCo dof
@@ -141,11 +171,23 @@ class _Plant:
         self.act_p = model.actuator("motor_p").id
         self.act_i = model.actuator("motor_i").id
         self.act_load = model.actuator("load").id
+        self.act_drive = model.actuator("drive_torque").id
+        self.drive_dof = model.jnt_dofadr[model.joint(drive_joint(layout, mods)).id]
+        self.drive_q = model.jnt_qposadr[model.joint(drive_joint(layout, mods)).id]
+        self.load_dof = model.jnt_dofadr[model.joint(load_joint(layout, mods)).id]
+        self.load_q = model.jnt_qposadr[model.joint(load_joint(layout, mods)).id]
         self.act_clutch = np.array([model.actuator(f"clutch_{c.name}").id for c in layout.clutches])
         self.clutch_index = {c.name: i for i, c in enumerate(layout.clutches)}
         self.input_dof = model.jnt_dofadr[model.joint(layout.input).id]
         self.output_dof = model.jnt_dofadr[model.joint(layout.output).id]
         self.input_q = model.jnt_qposadr[model.joint(layout.input).id]
+        self.output_q = model.jnt_qposadr[model.joint(layout.output).id]
+
+    def disable_pi(self) -> None:
+        """Zero the PI actuators' gains (the drive then follows the drive_torque control)."""
+        for a in (self.act_p, self.act_i):
+            self.m.actuator_gainprm[a, 0] = 0.0
+            self.m.actuator_biasprm[a, :3] = 0.0
 
     def slip_speed(self, d: mujoco.MjData, clutch: str) -> float:
         return float(d.ten_velocity[self.slip[clutch]])
@@ -203,33 +245,64 @@ def _check(d: mujoco.MjData, plant: _Plant, k: int, h: float) -> None:
             f"{plant.reduced.coords[worst]}); the run was stopped")
 
 
+def _steps(t: float, h: float) -> int:
+    """Index of the first step at or after time t."""
+    return int(math.ceil(t / h - 1e-9))
+
+
 def run(spec: RunSpec) -> RunResult:
     layout, h = spec.layout, spec.timestep_s
     if spec.controller.kd != 0:
         raise ValueError("controller.kd: the twin's controller is PI; expected kd = 0")
     reduced = build_reduced(layout, spec.params)
     model = compile_model(spec)
-    plant = _Plant(model, reduced)
+    plant = _Plant(model, reduced, spec.mods)
     d = mujoco.MjData(model)
     n_steps = int(round(spec.duration_s / h))
-    n = len(reduced.coords)
+    ctrl = spec.controller
 
     # initial state
     mujoco.mj_resetData(model, d)
     for c in layout.clutches:
         d.eq_active[plant.lock[c.name]] = 1 if c.name in layout.gears[spec.initial_gear] else 0
         model.eq_data[plant.lock[c.name], 0] = 0.0
+    if spec.drive_torque is not None:
+        plant.disable_pi()
     if spec.start == "steady":
         v0, torque0 = steady_state(reduced, spec)
         d.qvel[plant.dof] = v0
-        if spec.controller.ki == 0:
-            raise ValueError("start = 'steady' needs controller.ki > 0 to hold the steady torque")
-        d.act[model.actuator_actadr[plant.act_i]] = d.qpos[plant.input_q] + torque0 / spec.controller.ki
-    ctrl = spec.controller
+        d.qvel[plant.drive_dof] = v0[reduced.index(layout.input)]
+        d.qvel[plant.load_dof] = v0[reduced.index(layout.output)]
+        for side, torque, q_member, q_rotor in (("input", torque0, plant.input_q, plant.drive_q),
+                                               ("output", -spec.load_torque_Nm, plant.output_q, plant.load_q)):
+            cpl = spec.mods.coupling(side)
+            if cpl is not None:   # pre-twist the shaft to carry the steady torque
+                twist = math.copysign(cpl.dead_band / 2, torque) + (torque / cpl.stiffness if cpl.stiffness > 0 else 0)
+                d.qpos[q_rotor] = d.qpos[q_member] + twist
+        if spec.drive_torque is None:
+            if ctrl.ki == 0:
+                raise ValueError("start = 'steady' needs controller.ki > 0 to hold the steady torque")
+            d.act[model.actuator_actadr[plant.act_i]] = d.qpos[plant.drive_q] + torque0 / ctrl.ki
     d.ctrl[plant.act_p] = ctrl.set_speed_rad_s
     d.ctrl[plant.act_i] = ctrl.set_speed_rad_s
     d.ctrl[plant.act_load] = -spec.load_torque_Nm
+    drive_u = spec.drive_torque.at(np.arange(n_steps) * h) if spec.drive_torque is not None else None
+    ripple = [(model.jnt_dofadr[model.joint(r.member).id], model.jnt_qposadr[model.joint(r.member).id],
+               r.amplitude_Nm, r.order) for r in spec.ripples]
+
+    def apply_ripple():
+        for dof_r, q_r, amp, order in ripple:
+            d.qfrc_applied[dof_r] = amp * math.sin(order * d.qpos[q_r])
+
     mujoco.mj_forward(model, d)
+    n_pre = int(round(spec.preroll_s / h))
+    if drive_u is not None and n_pre:
+        d.ctrl[plant.act_drive] = drive_u[0]
+    for k in range(n_pre):
+        apply_ripple()
+        mujoco.mj_step(model, d)
+        if (k + 1) % CHECK_EVERY == 0:
+            _check(d, plant, k + 1 - n_pre, h)
 
     t = np.arange(n_steps + 1) * h
     nv, nu = model.nv, model.nu
@@ -242,44 +315,68 @@ def run(spec: RunSpec) -> RunResult:
 
     shift_steps = {}
     for s in sorted(spec.shifts, key=lambda s: s.t_s):
-        shift_steps.setdefault(int(math.ceil(s.t_s / h - 1e-9)), s)
+        shift_steps.setdefault(_steps(s.t_s, h), s)
     event_steps: dict[int, list[StateEvent]] = {}
     for ev in spec.state_events:
-        event_steps.setdefault(int(math.ceil(ev.t_s / h - 1e-9)), []).append(ev)
+        event_steps.setdefault(_steps(ev.t_s, h), []).append(ev)
     event_log: list[tuple[int, str, np.ndarray, np.ndarray]] = []
     gear = spec.initial_gear
     segments = [(0, gear)]
     records: list[ShiftRecord] = []
     slipping: dict[str, tuple[float, ShiftRecord]] = {}   # clutch -> (slip speed at engagement, its shift)
+    pending: dict[int, list[tuple[str, ShiftRecord]]] = {}   # step -> clutches to engage then
+    delay_steps = _steps(spec.engage_delay_s, h)
     rows = plant.lock_rows(d)
     has_row, rows_sel = rows >= 0, rows[rows >= 0]
     lock_all = np.zeros((n_steps, len(layout.clutches)))
 
+    def engage(c: str, k: int, rec: ShiftRecord) -> None:
+        if spec.impulsive_interval_s is not None:
+            # stop the ring within the interval: 4 time constants of a critically damped lock
+            model.eq_solref[plant.lock[c]] = (spec.impulsive_interval_s / 4.0, 1.0)
+        if spec.clutch_model == "ideal" or spec.impulsive_interval_s is not None:
+            plant.close_lock(d, c)
+            rec.k_locked[c] = k
+            return
+        s0 = plant.slip_speed(d, c)
+        if s0 == 0.0:
+            plant.close_lock(d, c)
+            rec.k_locked[c] = k
+            return
+        capacity = spec.params[layout.clutch(c).capacity]
+        d.ctrl[plant.act_clutch[plant.clutch_index[c]]] = -math.copysign(capacity, s0)
+        slipping[c] = (s0, rec)
+
+    def stop_slip(c: str) -> None:
+        a = plant.act_clutch[plant.clutch_index[c]]
+        d.ctrl[a] = 0.0
+        if model.actuator_actadr[a] >= 0:
+            d.act[model.actuator_actadr[a]] = 0.0
+
     for k in range(n_steps):
+        changed = False
         cmd = shift_steps.get(k)
         if cmd is not None:
             before, after = set(layout.gears[gear]), set(layout.gears[cmd.to])
             rec = ShiftRecord(cmd.t_s, gear, cmd.to, k, tuple(sorted(after - before)), tuple(sorted(before - after)))
             for c in rec.offgoing:
                 d.eq_active[plant.lock[c]] = 0
-                d.ctrl[plant.act_clutch[plant.clutch_index[c]]] = 0.0
+                stop_slip(c)
                 slipping.pop(c, None)
             for c in rec.oncoming:
-                if spec.clutch_model == "ideal":
-                    plant.close_lock(d, c)
-                    rec.k_locked[c] = k
+                if delay_steps:
+                    pending.setdefault(k + delay_steps, []).append((c, rec))
                 else:
-                    s0 = plant.slip_speed(d, c)
-                    if s0 == 0.0:
-                        plant.close_lock(d, c)
-                        rec.k_locked[c] = k
-                        continue
-                    capacity = spec.params[layout.clutch(c).capacity]
-                    d.ctrl[plant.act_clutch[plant.clutch_index[c]]] = -math.copysign(capacity, s0)
-                    slipping[c] = (s0, rec)
+                    engage(c, k, rec)
             records.append(rec)
             gear = cmd.to
             segments.append((k, gear))
+            changed = True
+        for c, rec in pending.pop(k, ()):
+            if c in layout.gears[gear]:   # not released again in the meantime
+                engage(c, k, rec)
+                changed = True
+        if changed:
             rows = plant.lock_rows(d)
             has_row, rows_sel = rows >= 0, rows[rows >= 0]
 
@@ -290,6 +387,10 @@ def run(spec: RunSpec) -> RunResult:
             mujoco.mj_forward(model, d)
             event_log.append((k, ev.label, v_before, v_after))
 
+        if drive_u is not None:
+            d.ctrl[plant.act_drive] = drive_u[k]
+        if ripple:
+            apply_ripple()
         slip_before = {c: plant.slip_speed(d, c) for c in slipping} if slipping else None
         mujoco.mj_step(model, d)
         qvel_all[k + 1] = d.qvel
@@ -305,7 +406,7 @@ def run(spec: RunSpec) -> RunResult:
                 s = plant.slip_speed(d, c)
                 s_next = s + (s - slip_before[c])   # where one more step would take it
                 if s * s0 <= 0 or s_next * s0 <= 0:
-                    d.ctrl[plant.act_clutch[plant.clutch_index[c]]] = 0.0
+                    stop_slip(c)
                     plant.close_lock(d, c)
                     srec.k_locked[c] = k + 1
                     del slipping[c]
@@ -317,8 +418,8 @@ def run(spec: RunSpec) -> RunResult:
     dof = plant.dof
     qvel = qvel_all[:, dof]
     f_applied = (frc_act + frc_pas + frc_app)[:, dof]
-    lim = spec.controller.torque_limit_Nm
-    motor = np.clip(act_force[:, plant.act_p] + act_force[:, plant.act_i], -lim, lim)
+    lim = ctrl.torque_limit_Nm
+    motor = np.clip(act_force[:, plant.act_p] + act_force[:, plant.act_i] + act_force[:, plant.act_drive], -lim, lim)
     load = act_force[:, plant.act_load]
     clutch_total = lock_all + act_force[:, plant.act_clutch]
     clutch = {c.name: clutch_total[:, i] for i, c in enumerate(layout.clutches)}
@@ -332,4 +433,5 @@ def run(spec: RunSpec) -> RunResult:
         rec.truncated = start + w > end_limit or len(rec.k_locked) < len(rec.oncoming)
 
     return RunResult(spec, reduced, model, t, qvel, f_applied, motor, load, clutch,
+                     qvel_all[:, plant.drive_dof].copy(), qvel_all[:, plant.load_dof].copy(),
                      segments, records, event_log)

@@ -240,8 +240,11 @@
          The joint's actuatorfrcrange clamps their sum to the motor's torque limit. -->
     <velocity name="motor_p" joint="sun" kv="0.1348"/>
     <intvelocity name="motor_i" joint="sun" kp="16.5424" actrange="-1e9 1e9"/>
-    <!-- Load motor on carrier: its control is the torque it applies (N m; negative brakes). -->
-    <motor name="load" joint="carrier"/>
+    <!-- Open-loop drive torque (N m), used instead of the PI when a run replays a recorded torque. -->
+    <motor name="drive_torque" joint="sun"/>
+    <!-- Load motor on carrier: its control is the torque it applies (N m; negative brakes), less
+         0 N m s/rad times the output speed. -->
+    <general name="load" joint="carrier" gainprm="1" biastype="affine" biasprm="0 0 -0"/>
     <!-- Slipping torque of clutch C_ru1 on its slip coordinate (N m): the twin sets it to
          -tau_c_r1 sign(slip speed) while the clutch engages by friction, else 0. -->
     <motor name="clutch_C_ru1" tendon="slip_C_ru1"/>
