@@ -20,5 +20,8 @@ def test_scenario_runs_clean(path):
     jumps = compare_jumps(result)
     assert len(jumps) == len(sc.spec.shifts)
     for j in jumps:
-        if j.to_gear in ("gear1", "gear2"):   # one-DOF targets: the 0.1% tolerance
-            assert j.max_rel_error < 1e-3, (path.stem, j.t_s, j.rel_error)
+        # the 0.1% holds at the comparison timestep (0.1 ms) into one-DOF gears; coarser
+        # scenarios (the bench's diagnosis twin at 0.5 ms) are held to 1%
+        tol = 1e-3 if sc.spec.timestep_s <= 1e-4 else 1e-2
+        if j.to_gear in ("gear1", "gear2"):
+            assert j.max_rel_error < tol, (path.stem, j.t_s, j.rel_error)

@@ -135,6 +135,45 @@ def cmd_controller(args) -> int:
     return 0
 
 
+def cmd_testbench(args) -> int:
+    from twin import testbench
+    from twin.errors import TwinInputError
+    from twin.outputs import staged_output, write_json
+    from twin.recording import write_recording
+    from twin.scenario import load_scenario
+
+    if args.bank:
+        if not args.answers:
+            raise TwinInputError("twin testbench", "--answers", "expected a file for the answer key with --bank")
+        if Path(args.answers).resolve().is_relative_to(Path(args.bank).resolve()):
+            raise TwinInputError("twin testbench", "--answers", "expected a file outside the bank folder (the key must be kept apart)")
+        scenario = load_scenario(args.scenario or "bench_base")
+        t0 = time.perf_counter()
+        answers = testbench.make_bank(scenario, Path(args.bank), Path(args.answers), seed=args.seed, jobs=args.jobs,
+                                      limit=args.limit)
+        print(f"wrote {len(answers['cases'])} cases to {args.bank}/cases and the key to {args.answers} "
+              f"in {time.perf_counter() - t0:.1f} s")
+        return 0
+    if not args.scenario or not args.out:
+        raise TwinInputError("twin testbench", "SCENARIO --out", "expected a scenario and --out DIR (or --bank DIR --answers FILE)")
+    scenario = load_scenario(args.scenario)
+    effects = [testbench.parse_effect_arg(e, scenario.layout) for e in args.effect]
+    conditions = {}
+    if args.set_speed_rpm is not None:
+        conditions["set_speed_rpm"] = args.set_speed_rpm
+    if args.load_torque_Nm is not None:
+        conditions["load_torque_Nm"] = args.load_torque_Nm
+    rec, answer, _ = testbench.record_case(scenario, effects, seed=args.seed, conditions=conditions or None)
+    answer_path = Path(args.answer) if args.answer else Path(str(Path(args.out).resolve()) + ".answer.json")
+    if answer_path.resolve().is_relative_to(Path(args.out).resolve()):
+        raise TwinInputError("twin testbench", "--answer", "expected a file outside the output folder (the key must be kept apart)")
+    with staged_output(Path(args.out)) as tmp:
+        write_recording(tmp / "recording.csv", rec)
+    write_json(answer_path, answer)
+    print(f"wrote {args.out}/recording.csv ({len(rec.time_s)} samples) and the answer to {answer_path}")
+    return 0
+
+
 def cmd_list(args) -> int:
     from twin.scenario import list_scenarios, load_scenario
 
@@ -176,6 +215,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="derivative filter bandwidths N (rad/s) to try with the printed gains")
     c.add_argument("--json", action="store_true")
     c.set_defaults(func=cmd_controller)
+
+    tb = sub.add_parser("testbench", help="record a scenario on a simulated rig with concealed effects, or make a bank")
+    tb.add_argument("scenario", nargs="?", help="scenario file (with --bank: default bench_base)")
+    tb.add_argument("--out", help="output folder for recording.csv")
+    tb.add_argument("--effect", action="append", default=[],
+                    help="ID or ID:key=value,... (repeatable); keys are the effect's options and parameters")
+    tb.add_argument("--answer", help="where the answer key goes (default: next to --out, outside it)")
+    tb.add_argument("--seed", type=int, default=2018)
+    tb.add_argument("--set-speed-rpm", type=float, help="record under another set speed")
+    tb.add_argument("--load-torque-Nm", type=float, help="record under another load")
+    tb.add_argument("--bank", help="make the benchmark bank in this folder")
+    tb.add_argument("--answers", help="with --bank: the answer key file")
+    tb.add_argument("--jobs", type=int, default=2, help="with --bank: parallel processes")
+    tb.add_argument("--limit", type=int, help="with --bank: only the first N cases (for a quick look)")
+    tb.set_defaults(func=cmd_testbench)
 
     ls = sub.add_parser("list", help="list the scenarios in scenarios/")
     ls.set_defaults(func=cmd_list)

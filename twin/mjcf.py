@@ -179,8 +179,8 @@ def build_xml(layout: Layout, params: Params, *, gains: ControllerGains, numeric
     for member in layout.members:
         damping = (params[member.damping] if member.damping else 0.0) + extra_damping.get(member.name, 0.0)
         extra = limit if member.name == drive else ""
-        if member.name in frictionloss:
-            extra += f' frictionloss="{_f(frictionloss[member.name])}"'
+        if member.name in frictionloss:   # Coulomb bearing friction, as stiff as a lock
+            extra += f' frictionloss="{_f(frictionloss[member.name])}" solreffriction="{_f(lock_tc)} 1"'
         w(f'    <body name="{member.name}">')
         dnote = f" {member.damping} = {_f(damping)} N m s/rad" if member.damping else " no bearing damping"
         w(f"      <!-- {member.name}: hinge about the common axis;{dnote} -->")
@@ -251,7 +251,8 @@ def build_xml(layout: Layout, params: Params, *, gains: ControllerGains, numeric
             attrs = (f' stiffness="{_f(coupling.stiffness)}" damping="{_f(coupling.damping)}"'
                      f' springlength="{_f(-half)} {_f(half)}"')
         else:
-            attrs = f' damping="{_f(coupling.damping)}" limited="true" range="{_f(-half)} {_f(half)}"'
+            attrs = (f' damping="{_f(coupling.damping)}" limited="true" range="{_f(-half)} {_f(half)}"'
+                     f' solreflimit="{_f(lock_tc)} 1"')
         w(f"    <!-- shaft_{coupling.side}: twist q_{name} - q_{member}; torsion spring with a dead band, or backlash -->")
         w(f'    <fixed name="shaft_{coupling.side}"{attrs}>')
         w(f'      <joint joint="{name}" coef="1"/>')

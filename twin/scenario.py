@@ -35,7 +35,8 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
          "model": (str, "a model name under models/")},
     "run": {"duration_s": (_NUM, "a duration in s > 0"), "timestep_s": (_NUM, "a timestep in s > 0"),
             "initial_gear": (str, "a gear of the model"), "start": (str, f"one of {STARTS}"),
-            "output_rate_hz": (_NUM, "a trace sample rate in Hz > 0")},
+            "output_rate_hz": (_NUM, "a trace sample rate in Hz > 0"),
+            "preroll_s": (_NUM, "a settling time in s >= 0 simulated before t = 0")},
     "controller": {"set_speed_rpm": (_NUM, "the input set speed in rpm"), "kp": (_NUM, "a gain in N m s/rad"),
                    "ki": (_NUM, "a gain in N m/rad"), "kd": (_NUM, "0 (the controller is PI)"),
                    "torque_limit_Nm": (_NUM, "a torque limit in N m > 0")},
@@ -44,7 +45,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
     "comparison": {"settle_window_s": (_NUM, "a window in s > 0")},
     "shifts": {"t_s": (_NUM, "a shift time in s"), "to": (str, "a gear of the model")},
 }
-_TABLES = {"run", "controller", "load", "clutch", "comparison", "params", "shifts"}
+_TABLES = {"run", "controller", "load", "clutch", "comparison", "params", "shifts", "effects"}
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,7 @@ class Scenario:
     spec: RunSpec
     output_rate_hz: float
     overrides: Mapping[str, float]
+    effects: tuple = ()          # EffectInstance, already applied to spec (output-only ones to measure)
 
 
 def _check_keys(table: Mapping, schema: Mapping, where: str, prefix: str) -> None:
@@ -103,7 +105,7 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
             raise TwinInputError(where, key, f"unknown key or table{near_miss(key, known)}; expected one of {', '.join(known)}")
     _check_keys(top, _SCHEMA[""], where, "")
     tables = {}
-    for t in _TABLES - {"shifts", "params"}:
+    for t in _TABLES - {"shifts", "params", "effects"}:
         value = raw.get(t, {})
         if not isinstance(value, dict):
             raise TwinInputError(where, t, f"expected a [{t}] table, got {value!r}")
@@ -176,6 +178,10 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
             f"timestep {h:g} s too large for the clutch locks to settle within comparison.settle_window_s = "
             f"{window:g} s (needs timestep <= {window / (SETTLE_TIMECONSTS * numerics.lock_timeconst_steps):g} s)")
 
+    preroll = float(run_t.get("preroll_s", 0.0))
+    if preroll < 0:
+        raise TwinInputError(where, "run.preroll_s", f"expected a settling time >= 0 s, got {preroll}")
+
     shifts = []
     current = gear
     last_t = 0.0
@@ -200,7 +206,12 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
     spec = RunSpec(layout=layout, params=params, duration_s=duration, timestep_s=h, initial_gear=gear,
                    controller=controller, load_torque_Nm=float(tables["load"].get("torque_Nm", 2.26)),
                    clutch_model=clutch_model, start=start, shifts=tuple(shifts), settle_window_s=window,
-                   numerics=numerics)
+                   numerics=numerics, preroll_s=preroll)
+    effects = ()
+    if "effects" in raw:
+        from twin.effects import apply_effects, parse_effects_table
+        effects = parse_effects_table(raw["effects"], layout, where)
+        spec = apply_effects(spec, effects)
     if start == "steady":
         from twin.reduced import build_reduced
         dof = build_reduced(layout, params).complement(build_reduced(layout, params).topology(gear)).shape[1]
@@ -209,7 +220,7 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
                                  f"'{gear}' has {dof}; expected start = 'rest'")
     return Scenario(path=path or Path(where), name=str(top.get("name", Path(where).stem)),
                     description=str(top.get("description", "")), layout=layout, spec=spec,
-                    output_rate_hz=rate, overrides=dict(params_raw))
+                    output_rate_hz=rate, overrides=dict(params_raw), effects=effects)
 
 
 def list_scenarios() -> list[Path]:
