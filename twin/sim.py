@@ -30,6 +30,7 @@ from twin.reduced import ReducedModel, build_reduced
 CLUTCH_MODELS = ("ideal", "friction")
 STARTS = ("rest", "steady")
 
+IMPULSIVE_TIMECONSTS = 6.0
 # Faults are looked for every this many steps (and at the end of every segment).
 CHECK_EVERY = 200
 
@@ -332,8 +333,9 @@ def run(spec: RunSpec) -> RunResult:
 
     def engage(c: str, k: int, rec: ShiftRecord) -> None:
         if spec.impulsive_interval_s is not None:
-            # stop the ring within the interval: 4 time constants of a critically damped lock
-            model.eq_solref[plant.lock[c]] = (spec.impulsive_interval_s / 4.0, 1.0)
+            # stop the ring within the interval: 6 time constants of a critically damped lock, after
+            # which (1 + 6) e^-6 = 1.7% of the slip speed is left
+            model.eq_solref[plant.lock[c]] = (spec.impulsive_interval_s / IMPULSIVE_TIMECONSTS, 1.0)
         if spec.clutch_model == "ideal" or spec.impulsive_interval_s is not None:
             plant.close_lock(d, c)
             rec.k_locked[c] = k

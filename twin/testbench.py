@@ -247,17 +247,31 @@ def bank_plan(layout) -> list[dict]:
 
 
 def _bank_case(args):
+    """One case of the bank (runs in a worker process: takes and returns plain data)."""
     scenario_path, index, item, seed = args
     from twin.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
-    rec, answer, rig = record_case(scenario, item["effects"], seed=seed, ripples=item.get("ripples", ()))
+    effects = [check_instance(EffectInstance(e["id"], e["values"], e["options"]), scenario.layout, "bank", e["id"])
+               for e in item["effects"]]
+    ripples = [Ripple(**r) for r in item.get("ripples", ())]
+    rec, answer, rig = record_case(scenario, effects, seed=seed, ripples=ripples)
     cond = VALIDATION_CONDITIONS[index % len(VALIDATION_CONDITIONS)]
-    val, val_answer, _ = record_case(scenario, item["effects"], seed=seed + 1, ripples=item.get("ripples", ()),
-                                     rig=rig, conditions=cond)
+    val, val_answer, _ = record_case(scenario, effects, seed=seed + 1, ripples=ripples, rig=rig, conditions=cond)
     answer.update(kind=item["kind"], level=item["level"], validation_conditions=cond,
                   validation_signature_sigma=val_answer["signature_sigma"])
-    return rec, val, answer
+    return _plain(rec), _plain(val), answer
+
+
+def _plain(rec: Recording) -> tuple:
+    m = rec.meta
+    return ((m.sample_rate_hz, m.shift_command_s, m.set_speed_rpm, m.load_torque_Nm, dict(m.extra)),
+            np.asarray(rec.time_s), {k: np.asarray(v) for k, v in rec.channels.items()})
+
+
+def _unplain(data: tuple) -> Recording:
+    (rate, shifts, speed, load, extra), ts, channels = data
+    return Recording(meta=RecordingMeta(rate, shifts, speed, load, extra), time_s=ts, channels=channels)
 
 
 def make_bank(scenario: Scenario, out_dir: Path, answers_file: Path, *, seed: int = 2018, jobs: int = 1,
@@ -270,7 +284,9 @@ def make_bank(scenario: Scenario, out_dir: Path, answers_file: Path, *, seed: in
     rng = np.random.default_rng(seed)
     order = rng.permutation(len(plan))          # opaque ids: case numbers carry no hint
     plan = [plan[i] for i in order][:limit]
-    tasks = [(str(scenario.path), i, item, seed * 1000 + 7 * i) for i, item in enumerate(plan)]
+    plain = [dict(item, effects=[e.to_json() for e in item["effects"]],
+                  ripples=[r.__dict__ for r in item.get("ripples", ())]) for item in plan]
+    tasks = [(str(scenario.path), i, item, seed * 1000 + 7 * i) for i, item in enumerate(plain)]
     if jobs > 1:
         from concurrent.futures import ProcessPoolExecutor
 
@@ -283,6 +299,7 @@ def make_bank(scenario: Scenario, out_dir: Path, answers_file: Path, *, seed: in
                "tolerances": Tolerances().__dict__, "cases": {}}
     with staged_output(out_dir) as tmp:
         for i, (rec, val, answer) in enumerate(results):
+            rec, val = _unplain(rec), _unplain(val)
             case_id = f"case_{i:03d}"
             folder = tmp / "cases" / case_id
             folder.mkdir(parents=True)
