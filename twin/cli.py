@@ -33,12 +33,21 @@ def cmd_run(args) -> int:
 
     t0 = time.perf_counter()
     scenario, result = _run_scenario(args.scenario)
+    paper_run = None
+    if getattr(scenario, "paper", None) is not None:   # the paper's two-phase method (twin/paper.py)
+        from twin import paper
+        paper_run = paper.run_paper(scenario, phase1_result=result)
+        result = paper_run.result                       # phase 2: the joined trace
     jumps = compare_jumps(result)
     summ = summary(scenario, result, jumps)
     summ["wall_time_s"] = time.perf_counter() - t0
     tr = traces(result, scenario.output_rate_hz)
     shift_times = [s.t_s for s in scenario.spec.shifts]
     figures = plots.run_figures(tr, shift_times, gear_ratios(scenario), title=scenario.name)
+    if paper_run is not None:
+        summ.update(paper.summary_keys(paper_run, scenario.spec.load_torque_Nm))
+        tr = paper.extend_traces(paper_run, tr, scenario.output_rate_hz)
+        figures.update(paper.figures(paper_run, tr, title=scenario.name))
     with staged_output(Path(args.out)) as tmp:
         write_csv(tmp / "traces.csv", tr.columns)
         for name, fig in figures.items():
@@ -47,6 +56,20 @@ def cmd_run(args) -> int:
     print(f"wrote {args.out}/traces.csv, summary.json and {len(figures)} plots "
           f"({len(jumps)} shift(s), max relative jump error "
           f"{max((j.max_rel_error for j in jumps), default=0.0):.2e})")
+    return 0
+
+
+def cmd_paper(args) -> int:
+    from twin import paper
+    from twin.outputs import _json_default
+    from twin.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    pr = paper.run_paper(scenario)
+    if args.json:
+        print(json.dumps(paper.summary_keys(pr, scenario.spec.load_torque_Nm), indent=2, default=_json_default))
+    else:
+        print(paper.report_text(pr, scenario.spec.load_torque_Nm))
     return 0
 
 
@@ -230,6 +253,12 @@ def build_parser() -> argparse.ArgumentParser:
     tb.add_argument("--jobs", type=int, default=2, help="with --bank: parallel processes")
     tb.add_argument("--limit", type=int, help="with --bank: only the first N cases (for a quick look)")
     tb.set_defaults(func=cmd_testbench)
+
+    pp = sub.add_parser("paper", help="the paper's two-phase method: Eq. (21), the Eq. (11) jump, the event-interval "
+                        "fit (Fig. 6), phase 2, beside the paper's numbers")
+    pp.add_argument("scenario", help="a scenario with one shift ([paper] table optional: default phase 1)")
+    pp.add_argument("--json", action="store_true", help="the summary.json keys, as JSON")
+    pp.set_defaults(func=cmd_paper)
 
     ls = sub.add_parser("list", help="list the scenarios in scenarios/")
     ls.set_defaults(func=cmd_list)

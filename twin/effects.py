@@ -35,6 +35,7 @@ class EffectParam:
     upper: float
     description: str
     log: bool = False   # fitted on a log scale (spans decades)
+    grid: tuple[float, ...] = ()   # screening values of the diagnosis (from faint to strong)
 
 
 @dataclass(frozen=True)
@@ -157,35 +158,41 @@ def _registry() -> dict[str, Effect]:
     effects = [
         Effect("velocity_jump", "impulsive topology change: the on-coming clutch stops its ring within a short "
                "event interval instead of slipping at its nominal capacity",
-               (P("event_interval_s", "s", 0.01, 0.002, 0.08, "time in which the ring is stopped", log=True),),
+               (P("event_interval_s", "s", 0.01, 0.002, 0.08, "time in which the ring is stopped", log=True,
+                  grid=(0.06, 0.02, 0.005)),),
                apply=_apply_jump),
         Effect("shaft_compliance", "torsional stiffness and damping between a motor's rotor (with its own share of "
                "the inertia, the encoder and the torque on it) and the sun shaft or the carrier",
-               (P("stiffness_Nm_per_rad", "N m/rad", 50.0, 0.5, 500.0, "shaft torsional stiffness", log=True),
-                P("damping_ratio", "1", 0.05, 0.005, 1.0, "shaft damping as a fraction of critical", log=True),
+               (P("stiffness_Nm_per_rad", "N m/rad", 50.0, 0.5, 500.0, "shaft torsional stiffness", log=True,
+                  grid=(500.0, 100.0, 20.0)),
+                P("damping_ratio", "1", 0.05, 0.005, 1.0, "shaft damping as a fraction of critical", log=True,
+                  grid=(0.05, 0.3)),
                 P("rotor_fraction", "1", 0.5, 0.1, 0.9, "share of the member's inertia on the rotor")),
                options=side, apply=_apply_compliance),
         Effect("backlash", "a dead band (free play) in the coupling between a motor and its member",
-               (P("dead_band_rad", "rad", 0.005, 1e-4, 0.1, "total free play", log=True),),
+               (P("dead_band_rad", "rad", 0.005, 1e-4, 0.1, "total free play", log=True,
+                  grid=(3e-4, 2e-3, 0.01, 0.05)),),
                options=side, apply=_apply_backlash),
         Effect("clutch_drag", "viscous drag torque of an open (or slipping) ring clutch, proportional to its slip speed",
-               (P("drag_Nms_per_rad", "N m s/rad", 0.01, 1e-4, 0.1, "drag coefficient per clutch", log=True),),
+               (P("drag_Nms_per_rad", "N m s/rad", 0.01, 1e-4, 0.1, "drag coefficient per clutch", log=True,
+                  grid=(0.002, 0.01, 0.05)),),
                apply=_apply_drag),
         Effect("clutch_lag", "the on-coming clutch's capacity arrives late and/or rises with a first-order lag",
-               (P("delay_s", "s", 0.02, 0.0, 0.15, "dead time from command to first torque"),
-                P("ramp_s", "s", 0.02, 0.0, 0.15, "time constant of the capacity's rise")),
+               (P("delay_s", "s", 0.02, 0.0, 0.15, "dead time from command to first torque", grid=(0.001, 0.005, 0.02)),
+                P("ramp_s", "s", 0.02, 0.0, 0.15, "time constant of the capacity's rise", grid=(0.0, 0.02))),
                apply=_apply_lag),
         Effect("bearing_friction", "Coulomb (dry) friction in the sun or carrier bearing",
-               (P("torque_Nm", "N m", 0.05, 1e-3, 0.5, "friction torque", log=True),),
+               (P("torque_Nm", "N m", 0.05, 1e-3, 0.5, "friction torque", log=True, grid=(0.01, 0.05, 0.2)),),
                options={"member": ("input", "output")}, apply=_apply_bearing),
         Effect("inertia_error", "a member's inertia differs from its nominal value",
-               (P("factor", "1", 1.2, 0.5, 2.0, "actual over nominal inertia"),),
+               (P("factor", "1", 1.2, 0.5, 2.0, "actual over nominal inertia", grid=(0.85, 0.93, 1.08, 1.2, 1.5)),),
                options={"member": ()}, apply=_apply_inertia),
         Effect("load_viscous", "the load torque grows with output speed (viscous part of the load)",
-               (P("c_Nms_per_rad", "N m s/rad", 0.02, 1e-3, 0.3, "load torque per output speed", log=True),),
+               (P("c_Nms_per_rad", "N m s/rad", 0.02, 1e-3, 0.3, "load torque per output speed", log=True,
+                  grid=(0.002, 0.01, 0.05)),),
                apply=_apply_load_viscous),
         Effect("sensor_delay", "a speed channel lags the true speed by a fixed time",
-               (P("delay_s", "s", 0.005, 0.0, 0.05, "extra latency of the channel"),),
+               (P("delay_s", "s", 0.005, 0.0, 0.05, "extra latency of the channel", grid=(0.001, 0.004, 0.015)),),
                options={"channel": ("input_speed_rpm", "output_speed_rpm")}, apply=_no_physics,
                output_only=True),
     ]

@@ -45,7 +45,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
     "comparison": {"settle_window_s": (_NUM, "a window in s > 0")},
     "shifts": {"t_s": (_NUM, "a shift time in s"), "to": (str, "a gear of the model")},
 }
-_TABLES = {"run", "controller", "load", "clutch", "comparison", "params", "shifts", "effects"}
+_TABLES = {"run", "controller", "load", "clutch", "comparison", "params", "shifts", "effects", "paper"}
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,7 @@ class Scenario:
     output_rate_hz: float
     overrides: Mapping[str, float]
     effects: tuple = ()          # EffectInstance, already applied to spec (output-only ones to measure)
+    paper: "PaperOptions | None" = None   # the [paper] table (twin.paper): the paper's two-phase method
 
 
 def _check_keys(table: Mapping, schema: Mapping, where: str, prefix: str) -> None:
@@ -105,7 +106,7 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
             raise TwinInputError(where, key, f"unknown key or table{near_miss(key, known)}; expected one of {', '.join(known)}")
     _check_keys(top, _SCHEMA[""], where, "")
     tables = {}
-    for t in _TABLES - {"shifts", "params", "effects"}:
+    for t in _TABLES - {"shifts", "params", "effects", "paper"}:
         value = raw.get(t, {})
         if not isinstance(value, dict):
             raise TwinInputError(where, t, f"expected a [{t}] table, got {value!r}")
@@ -218,9 +219,13 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
         if dof != 1:
             raise TwinInputError(where, "run.start", f"'steady' needs an initial gear with one degree of freedom; "
                                  f"'{gear}' has {dof}; expected start = 'rest'")
+    paper = None
+    if "paper" in raw:
+        from twin.paper import parse_paper_options
+        paper = parse_paper_options(raw["paper"], where, spec)
     return Scenario(path=path or Path(where), name=str(top.get("name", Path(where).stem)),
                     description=str(top.get("description", "")), layout=layout, spec=spec,
-                    output_rate_hz=rate, overrides=dict(params_raw), effects=effects)
+                    output_rate_hz=rate, overrides=dict(params_raw), effects=effects, paper=paper)
 
 
 def list_scenarios() -> list[Path]:

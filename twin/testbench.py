@@ -64,6 +64,7 @@ class Tolerances:
 
 
 DEFAULT_TRUTH_TIMESTEP_S = 1e-4
+LEAD_S = 0.05   # the rig runs this long before its recording starts
 
 
 def perturbed_spec(spec: RunSpec, rng: np.random.Generator, tol: Tolerances = Tolerances(),
@@ -94,10 +95,11 @@ def _encoder_speed(t: np.ndarray, speed_rad_s: np.ndarray, h: float, t_samples: 
 
 
 def sense(result, effects: Sequence[EffectInstance], chain: SensorChain, rng: np.random.Generator,
-          duration_s: float) -> tuple[np.ndarray, dict, dict]:
-    """Sample a rig run through the sensor chain: (time, channels, actual chain values)."""
+          duration_s: float, t0: float = 0.0) -> tuple[np.ndarray, dict, dict]:
+    """Sample a rig run through the sensor chain from its time t0 on: (time from 0, channels,
+    actual chain values)."""
     n = int(round(duration_s * chain.sample_rate_hz)) + 1
-    ts = np.arange(n) / chain.sample_rate_hz
+    ts = np.arange(n) / chain.sample_rate_hz + t0
     lat_speed = chain.speed_latency_s + rng.uniform(-chain.latency_jitter_s, chain.latency_jitter_s)
     lat_torque = chain.torque_latency_s + rng.uniform(-chain.latency_jitter_s, chain.latency_jitter_s)
     truth = measure(result, effects)   # includes any sensor_delay effect
@@ -112,7 +114,7 @@ def sense(result, effects: Sequence[EffectInstance], chain: SensorChain, rng: np
     tq = tq + rng.normal(0.0, chain.torque_noise_Nm, n)
     out["input_torque_Nm"] = np.round(tq / chain.torque_lsb_Nm) * chain.torque_lsb_Nm
     actual = {"speed_latency_s": lat_speed, "torque_latency_s": lat_torque}
-    return ts, out, actual
+    return ts - t0, out, actual
 
 
 def signature(clean_with: dict, clean_without: dict, chain: SensorChain) -> dict[str, float]:
@@ -149,12 +151,15 @@ def record_case(scenario: Scenario, effects: Sequence[EffectInstance], *, seed: 
         load = base.load_torque_Nm * ref_spec.load_torque_Nm / scenario.spec.load_torque_Nm
         rig_spec = replace(ref_spec, controller=base.controller, load_torque_Nm=load)
         truth = dict(truth, load_torque_Nm=load)
-    physics = apply_effects(rig_spec, effects)
-    physics = replace(physics, ripples=tuple(ripples))
+    # the rig runs from LEAD_S before the recording starts, so that the encoders have a history
+    # at the first sample (the recording's t = 0 is the rig's t = LEAD_S)
+    lead = replace(rig_spec, duration_s=rig_spec.duration_s + LEAD_S,
+                   shifts=tuple(replace(s, t_s=s.t_s + LEAD_S) for s in rig_spec.shifts))
+    physics = replace(apply_effects(lead, effects), ripples=tuple(ripples))
     result = run(physics)
-    ts, channels, actual = sense(result, effects, chain, rng, base.duration_s)
-    clean_nominal = _clean(run(rig_spec), (), ts)
-    sig = signature(_clean(result, effects, ts), clean_nominal, chain)
+    ts, channels, actual = sense(result, effects, chain, rng, base.duration_s, t0=LEAD_S)
+    clean_nominal = _clean(run(lead), (), ts + LEAD_S)
+    sig = signature(_clean(result, effects, ts + LEAD_S), clean_nominal, chain)
     c = base.controller
     meta = RecordingMeta(
         sample_rate_hz=chain.sample_rate_hz, shift_command_s=tuple(s.t_s for s in base.shifts),
