@@ -197,6 +197,47 @@ def cmd_testbench(args) -> int:
     return 0
 
 
+def cmd_diagnose(args) -> int:
+    from twin import plots
+    from twin.diagnose import diagnose, report_markdown
+    from twin.outputs import staged_output, write_json
+    from twin.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    result, arrays = diagnose(scenario, args.recording, validate_path=args.validate, jobs=args.jobs, drive=args.drive)
+    figures = {"diagnosis_overlay.png": plots.plot_diagnosis_overlay(arrays, f"{Path(args.recording).name}: "
+                                                                             f"verdict {result['verdict']}"),
+               "diagnosis_residuals.png": plots.plot_diagnosis_residuals(arrays, result["mismatch"])}
+    with staged_output(Path(args.out)) as tmp:
+        write_json(tmp / "diagnosis.json", result)
+        (tmp / "report.md").write_text(report_markdown(result))
+        for name, fig in figures.items():
+            fig.savefig(tmp / name, dpi=110)
+    print(f"verdict: {result['verdict']} ({result['wall_time_s']:.1f} s); wrote {args.out}/diagnosis.json, "
+          f"report.md and {len(figures)} plots")
+    return 0
+
+
+def cmd_benchmark(args) -> int:
+    from twin.benchmark import run_benchmark, table
+    from twin.outputs import write_json
+
+    scored = run_benchmark(Path(args.bank), Path(args.answers), limit=args.limit, jobs=args.jobs,
+                           progress=lambda s: print(s, flush=True))
+    if args.out:
+        write_json(Path(args.out), scored)
+    print(table(scored))
+    return 0
+
+
+def cmd_effects(args) -> int:
+    from twin.effects import markdown_table
+    from twin.layout import load_layout
+
+    print(markdown_table(load_layout(args.model)))
+    return 0
+
+
 def cmd_list(args) -> int:
     from twin.scenario import list_scenarios, load_scenario
 
@@ -259,6 +300,28 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("scenario", help="a scenario with one shift ([paper] table optional: default phase 1)")
     pp.add_argument("--json", action="store_true", help="the summary.json keys, as JSON")
     pp.set_defaults(func=cmd_paper)
+
+    dg = sub.add_parser("diagnose", help="locate, name, model and refit what a recording shows the twin lacks")
+    dg.add_argument("scenario")
+    dg.add_argument("recording")
+    dg.add_argument("--out", required=True, help="output folder")
+    dg.add_argument("--validate", help="a held-out recording of the same rig under other conditions")
+    dg.add_argument("--jobs", type=int, default=2, help="parallel simulation processes")
+    dg.add_argument("--drive", choices=("controller", "torque"), default="controller",
+                    help="drive the twin by the scenario's controller (default) or replay the recorded torque")
+    dg.set_defaults(func=cmd_diagnose)
+
+    bm = sub.add_parser("benchmark", help="score the diagnosis over a bank made by twin testbench --bank")
+    bm.add_argument("--bank", required=True)
+    bm.add_argument("--answers", required=True, help="the bank's answer key (read only to score)")
+    bm.add_argument("--out", help="write the scored results as JSON here")
+    bm.add_argument("--limit", type=int)
+    bm.add_argument("--jobs", type=int, default=2)
+    bm.set_defaults(func=cmd_benchmark)
+
+    ef = sub.add_parser("effects", help="list the effect library (Markdown table)")
+    ef.add_argument("--model", default="underdrive")
+    ef.set_defaults(func=cmd_effects)
 
     ls = sub.add_parser("list", help="list the scenarios in scenarios/")
     ls.set_defaults(func=cmd_list)

@@ -293,3 +293,18 @@ def measure(result, effects: Sequence[EffectInstance] = ()) -> Measured:
             name = inst.options["channel"]
             ch[name] = np.interp(t - inst.values["delay_s"], t, ch[name])
     return Measured(t, MappingProxyType(ch))
+
+
+def markdown_table(layout) -> str:
+    """The library as a Markdown table (``twin effects``)."""
+    lines = ["| id | physics | options | parameters (unit, bounds, default) | built as |", "|---|---|---|---|---|"]
+    built = {"velocity_jump": "lock with time constant interval/6, closed at once",
+             "shaft_compliance": "rotor body + hinge, tendon stiffness/damping", "backlash": "rotor body + hinge, tendon limits",
+             "clutch_drag": "slip-tendon damping", "clutch_lag": "delayed engagement, actuator filter dynamics",
+             "bearing_friction": "joint frictionloss", "inertia_error": "parameters", "load_viscous": "load actuator bias",
+             "sensor_delay": "measured channel delayed"}
+    for e in EFFECTS.values():
+        opts = "; ".join(f"{k}: {', '.join(option_values(e, k, layout))}" for k in e.options) or "-"
+        ps = "; ".join(f"{p.name} ({p.unit}, {p.lower:g}..{p.upper:g}, {p.default:g})" for p in e.params)
+        lines.append(f"| `{e.id}` | {e.description} | {opts} | {ps} | {built.get(e.id, '')} |")
+    return "\n".join(lines)

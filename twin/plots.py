@@ -96,3 +96,42 @@ def run_figures(traces, shift_times: Sequence[float], gear_ratios: dict, title: 
         "torques.png": plot_torques(traces, shift_times),
         "speed_ratio.png": plot_speed_ratio(traces, shift_times, gear_ratios),
     }
+
+
+def plot_diagnosis_overlay(arrays: dict, title: str = ""):
+    """Recording, nominal twin and refitted twin over each other, one panel per channel."""
+    chans = arrays["channels"]
+    fig, axes = _figure(len(chans), height=2.6)
+    t = arrays["t"]
+    for ax, ch in zip(axes, chans):
+        ax.plot(t, arrays["recording"][ch], color="0.6", lw=0.6, label="recording")
+        if arrays.get("nominal"):
+            ax.plot(t, arrays["nominal"][ch], color="C0", lw=1.0, label="nominal twin")
+        if arrays.get("fitted"):
+            ax.plot(t, arrays["fitted"][ch], color="C3", lw=1.0, ls="--", label="refitted twin")
+        ax.set_ylabel(ch)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_title(title or "Recording and twin")
+    return fig
+
+
+def plot_diagnosis_residuals(arrays: dict, mismatch: list, title: str = ""):
+    """Normalized residuals (in noise sigmas) before and after, mismatch windows shaded."""
+    chans = arrays["channels"]
+    fig, axes = _figure(len(chans), height=2.6)
+    t = arrays["t"]
+    n = len(t)
+    for i, (ax, ch) in enumerate(zip(axes, chans)):
+        ax.plot(t, arrays["r_before"][i * n:(i + 1) * n], color="C0", lw=0.6, label="nominal twin")
+        ax.plot(t, arrays["r_after"][i * n:(i + 1) * n], color="C3", lw=0.6, label="refitted twin")
+        for k, m in enumerate(w for w in mismatch if w["channel"] == ch):
+            ax.axvspan(m["t_start_s"], m["t_end_s"], color="orange", alpha=0.2,
+                       label="mismatch (nominal)" if k == 0 else None)
+        ax.set_ylabel(f"{ch}\nresidual (sigma)")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_title(title or "Residuals before and after")
+    return fig
