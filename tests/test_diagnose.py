@@ -17,6 +17,17 @@ from twin.scenario import load_scenario
 from twin.testbench import record_case
 
 
+def test_autocorrelation_time_not_fooled_by_differenced_quantization():
+    # Encoder speed noise is a difference of quantized angles: lag-one correlation -0.5. On top,
+    # a slow misfit (a 2 Hz sine of half the noise's size). A summed autocorrelation would stop at
+    # lag one and call it white; batch means see the slow part: tau well above 1.
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-0.5, 0.5, 60001)
+    t = np.arange(60000) / 1000
+    r = np.diff(q) + 0.2 * np.sin(2 * np.pi * 2 * t)
+    assert autocorrelation_time(r) > 5
+
+
 def test_noise_sigma_from_differences_ignores_the_signal():
     # White noise of sigma 0.3 on a large smooth signal: the first-difference MAD estimate
     # recovers sigma within 5% (6000 samples: the estimator's spread is about 1.5%).
@@ -28,15 +39,16 @@ def test_noise_sigma_from_differences_ignores_the_signal():
 
 @pytest.mark.parametrize("rho", [0.0, 0.5, 0.9])
 def test_autocorrelation_time_of_ar1(rho):
-    # AR(1) with coefficient rho has integrated autocorrelation time (1 + rho) / (1 - rho);
-    # the truncated estimate is within 15% on 60000 samples.
+    # AR(1) with coefficient rho has integrated autocorrelation time (1 + rho) / (1 - rho); the
+    # batch-means estimate (largest over batch sizes) is within 20% on 60000 samples (each batch
+    # variance is known to about 8% with 300 batches of 200).
     rng = np.random.default_rng(1)
     e = rng.normal(size=60000)
     x = np.empty_like(e)
     x[0] = e[0]
     for i in range(1, len(e)):
         x[i] = rho * x[i - 1] + e[i]
-    assert autocorrelation_time(x) == pytest.approx((1 + rho) / (1 - rho), rel=0.15)
+    assert autocorrelation_time(x) == pytest.approx((1 + rho) / (1 - rho), rel=0.20)
 
 
 class _Exp:

@@ -238,6 +238,14 @@ def cmd_effects(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from twin.bench import bench, table
+
+    result = bench(repeats=args.repeats, skip_diagnosis=args.skip_diagnosis, jobs=args.jobs)
+    print(json.dumps(result, indent=2) if args.json else table(result))
+    return 0
+
+
 def cmd_list(args) -> int:
     from twin.scenario import list_scenarios, load_scenario
 
@@ -322,6 +330,14 @@ def build_parser() -> argparse.ArgumentParser:
     ef = sub.add_parser("effects", help="list the effect library (Markdown table)")
     ef.add_argument("--model", default="underdrive")
     ef.set_defaults(func=cmd_effects)
+
+    be = sub.add_parser("bench", help="cost per step against a bare mujoco rollout, real-time factor, diagnosis "
+                        "wall time, measured on this machine")
+    be.add_argument("--json", action="store_true", help="as JSON")
+    be.add_argument("--skip-diagnosis", action="store_true", help="leave out the diagnosis timing (about 40 s)")
+    be.add_argument("--repeats", type=int, default=3, help="repeat each step timing this often; the best is reported")
+    be.add_argument("--jobs", type=int, default=2, help="worker processes of the timed diagnosis")
+    be.set_defaults(func=cmd_bench)
 
     ls = sub.add_parser("list", help="list the scenarios in scenarios/")
     ls.set_defaults(func=cmd_list)

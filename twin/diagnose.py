@@ -50,12 +50,15 @@ LOCATE_WINDOW_S = 0.025      # residual smoothed over this window to locate mism
 LOCATE_SIGMA = 5.0           # ... and flagged where it exceeds this many sigma of smoothed noise
 MERGE_GAP_S = 0.05           # flagged stretches closer than this are one window
 EVIDENCE_MIN = 10.0          # BIC units: "very strong" evidence (Kass & Raftery) to add physics
+PAIR_RELATIVE = 0.10         # a second effect must add this share of the first one's evidence too
 TIE_MARGIN = 2.0             # BIC units: candidates closer than this cannot be told apart
 UNEXPLAINED_SIGMA = 8.0      # a window of the best model's residual above this ...
 UNEXPLAINED_MIN_S = 0.03     # ... lasting at least this long stays unexplained (shorter ones are the
                              # diagnosis timestep's discretization of the clutch events)
+UNEXPLAINED_FRACTION = 0.15  # ... and keeping more than this share of the nominal twin's peak there
 UNEXPLAINED_CHI2 = 2.0       # ... as does a reduced chi-square above this
-REFINE_TOP = 3               # candidates refitted jointly with the calibration
+CALIBRATION_GN_STEPS = 4     # extra re-simulated Gauss-Newton steps of the calibration
+REFINE_TOP = 2               # candidates refitted jointly with the calibration
 PAIR_TOP = 3                 # the best singles that are tried in pairs
 
 # The rig's parameters known only to a tolerance (1 sigma, relative): the calibration refits them.
@@ -247,21 +250,28 @@ def residuals(exp: Experiment, sim: dict | None, sigma: dict) -> np.ndarray:
     return np.concatenate([(exp.recording.channels[c] - sim[c]) / sigma[c] for c in exp.channels])
 
 
-def autocorrelation_time(r: np.ndarray, max_lag: int = 400) -> float:
-    """Integrated autocorrelation time 1 + 2 sum rho_k, summed until rho first drops below 0.05."""
-    r = r - r.mean()
-    n = len(r)
-    f = np.fft.rfft(r, 2 * n)
-    acf = np.fft.irfft(f * np.conj(f))[:max_lag + 1]
-    if acf[0] <= 0:
+BATCH_SIZES = (10, 20, 50, 100, 200)   # samples; 10 ms to 0.2 s at 1 kHz
+
+
+def autocorrelation_time(r: np.ndarray) -> float:
+    """Integrated autocorrelation time by batch means: B var(mean of B samples) / var(r), the
+    largest over batch sizes of 10 to 200 samples (at least 1).
+
+    Batch means see the slow structure of a misfit, and are not fooled by the negative lag-one
+    correlation of an encoder speed (the difference of two quantized angles), which stops a
+    summed autocorrelation at its first lag."""
+    r = np.asarray(r, dtype=float)
+    var = float(np.var(r))
+    if var <= 0:
         return 1.0
-    rho = acf / acf[0]
     tau = 1.0
-    for k in range(1, max_lag + 1):
-        if rho[k] < 0.05:
+    for b in BATCH_SIZES:
+        m = len(r) // b
+        if m < 10:
             break
-        tau += 2 * rho[k]
-    return float(tau)
+        means = r[:m * b].reshape(m, b).mean(axis=1)
+        tau = max(tau, b * float(np.var(means)) / var)
+    return tau
 
 
 @dataclass(frozen=True)
@@ -446,7 +456,7 @@ class Diagnosis:
         """Refit the calibration parameters alone (twice the iterations: every fit starts here).
         Keeps the Jacobian of the residual in the calibration parameters at the solution: the
         candidates re-adjust the calibration through it (linearly) instead of re-simulating."""
-        nfev, self.max_nfev = self.max_nfev, 2 * self.max_nfev
+        nfev, self.max_nfev = self.max_nfev, self.max_nfev + 2
         try:
             sol = self._least_squares(lambda z: [], np.zeros(0), np.zeros(len(self.nuis.names)),
                                       list(range(len(self.nuis.names))), [])
@@ -454,8 +464,21 @@ class Diagnosis:
             self.max_nfev = nfev
         n = len(self.exp.channels) * len(self.exp.recording.time_s)
         self.J_cal = np.asarray(sol.jac)[:n]   # d(normalized residual) / d(x), at x_cal
-        self.x_cal = sol.x
-        return Fit("none", [], [], sol.x, sol.fun[:n], sol.fun[n:], {})
+        x, r, prior = sol.x, sol.fun[:n], sol.fun[n:]
+        # Gauss-Newton steps through the same Jacobian, each re-simulated and kept only if better:
+        # the calibration must be converged as far as the candidates' linear re-adjustment can
+        # take it, or a candidate would gain evidence from the calibration instead of its physics
+        for _ in range(CALIBRATION_GN_STEPS):
+            self.x_cal = x
+            _, _, x_try = self._project(r, [])
+            (sim,) = self.ev.many(self._tasks([[]], [x_try]))
+            r_try = residuals(self.exp, sim, self.sigma)
+            p_try = self._prior(x_try)
+            if float(r_try @ r_try + p_try @ p_try) >= float(r @ r + prior @ prior) - 1e-6:
+                break
+            x, r, prior = x_try, r_try, p_try
+        self.x_cal = x
+        return Fit("none", [], [], x, r, prior, {})
 
     def _taken(self, variants_) -> list[int]:
         """Calibration parameters an effect takes over (it changes them itself, with no prior)."""
@@ -574,6 +597,38 @@ class Diagnosis:
             out.append((float(r @ r + prior @ prior), eid, opts, vals))
         return out
 
+    def polish(self, fit: Fit) -> Fit:
+        """Refit a candidate jointly with the whole calibration, re-simulated (not linearized):
+        a strong effect distorts the calibration it was screened against."""
+        variants_ = [(e.id, dict(e.options)) for e in fit.effects]
+        free = fit.free
+        z0, bounds = [], []
+        for i, name in free:
+            p = EFFECTS[variants_[i][0]].param(name)
+            v = max(fit.effects[i].values[name], p.lower if p.log else -np.inf)
+            z0.append(math.log10(max(v, 1e-12)) if p.log else v)
+            bounds.append((math.log10(p.lower), math.log10(p.upper)) if p.log else (p.lower, p.upper))
+        fixed = [{k: v for k, v in e.values.items() if k not in _free_params(e.id)} for e in fit.effects]
+        taken = self._taken(variants_)
+        idx = [i for i in range(len(self.nuis.names)) if i not in taken]
+
+        def effects_fn(z):
+            effs = []
+            for i, (eid, opts) in enumerate(variants_):
+                zi = [z[j] for j, (ei, _) in enumerate(free) if ei == i]
+                ni = [name for ei, name in free if ei == i]
+                effs.append(_effect_from(eid, opts, ni, zi, fixed[i], self.layout))
+            return effs
+
+        sol = self._least_squares(effects_fn, np.array(z0, dtype=float), fit.x_nuis[idx], idx, bounds)
+        n = len(self.exp.channels) * len(self.exp.recording.time_s)
+        nz = len(z0)
+        x = np.zeros(len(self.nuis.names))
+        x[idx] = sol.x[nz:]
+        new = Fit(fit.label, effects_fn(sol.x[:nz]), free, x, sol.fun[:n], sol.fun[n:], dict(fit.param_std))
+        old_cost = float(fit.residual @ fit.residual + fit.prior @ fit.prior)
+        return new if float(new.residual @ new.residual + new.prior @ new.prior) < old_cost else fit
+
     def drop_one(self, fit: Fit) -> list[float]:
         """Chi-square of a multi-effect fit with each effect removed in turn (others unchanged)."""
         out = []
@@ -636,18 +691,27 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         for chi2, eid, opts, vals in ranked[:REFINE_TOP]:
             fits.append(dg.fit_candidate([(eid, opts)], [vals]))
         singles = fits[1:]
+        # the best single, polished jointly with the whole calibration
+        best0 = min(singles, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
+        polished = dg.polish(best0)
+        fits[fits.index(best0)] = polished
+        singles = fits[1:]
         singles_sorted = sorted(singles, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
         # pairs only where the best single still leaves a located mismatch
-        leftover = singles_sorted and [w for w in locate(exp, singles_sorted[0].residual)
-                                       if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S]
+        leftover = [w for w in locate(exp, polished.residual) if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S]
+        pair_fits = []
         for a in range(min(PAIR_TOP, len(singles_sorted)) if leftover else 0):
             for b in range(a + 1, min(PAIR_TOP, len(singles_sorted))):
                 fa, fb = singles_sorted[a], singles_sorted[b]
                 if fa.effects[0].id == fb.effects[0].id:
                     continue
-                fits.append(dg.fit_candidate([(fa.effects[0].id, dict(fa.effects[0].options)),
-                                              (fb.effects[0].id, dict(fb.effects[0].options))],
-                                             [dict(fa.effects[0].values), dict(fb.effects[0].values)]))
+                pair_fits.append(dg.fit_candidate([(fa.effects[0].id, dict(fa.effects[0].options)),
+                                                   (fb.effects[0].id, dict(fb.effects[0].options))],
+                                                  [dict(fa.effects[0].values), dict(fb.effects[0].values)]))
+        if pair_fits:
+            bp = min(pair_fits, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
+            pair_fits[pair_fits.index(bp)] = dg.polish(bp)
+        fits += pair_fits
         # statistics on the effective sample count, tau from the best model's residual
         best_raw = min(fits, key=lambda f: float(f.residual @ f.residual))
         dg.tau = channel_tau(exp, best_raw.residual)
@@ -662,15 +726,21 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         chosen = cal
         if best_single is not None and base_score - best_single.stats.bic_eff >= EVIDENCE_MIN:
             chosen = best_single
-            if best_pair is not None and best_single.stats.bic_eff - best_pair.stats.bic_eff >= EVIDENCE_MIN:
+            single_gain = base_score - best_single.stats.bic_eff
+            if best_pair is not None and best_single.stats.bic_eff - best_pair.stats.bic_eff >= max(
+                    EVIDENCE_MIN, PAIR_RELATIVE * single_gain):
                 # each effect of the pair must earn its place: removing it must cost the evidence
                 per_dof = best_pair.stats.bic_eff - best_pair.stats.chi2   # k ln(N_eff) and tau factors
                 ratio = (best_pair.stats.bic_eff - per_dof) / max(best_pair.stats.chi2, 1e-12)
                 drops = dg.drop_one(best_pair)
                 if all((d - best_pair.stats.chi2) * ratio >= EVIDENCE_MIN for d in drops):
                     chosen = best_pair
+        nominal_peak = {}
+        for m in mismatch:
+            nominal_peak[m["channel"]] = max(nominal_peak.get(m["channel"], 0.0), m["peak_sigma"])
         remaining = [w for w in locate(exp, chosen.residual, sigma_threshold=UNEXPLAINED_SIGMA)
-                     if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S]
+                     if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S
+                     and w["peak_sigma"] > UNEXPLAINED_FRACTION * nominal_peak.get(w["channel"], 0.0)]
         n = len(exp.recording.time_s)
         reduced_chi2 = float(chosen.residual @ chosen.residual) / (n * len(exp.channels))
         verdict = chosen.label

@@ -326,7 +326,14 @@ def run(spec: RunSpec) -> RunResult:
     records: list[ShiftRecord] = []
     slipping: dict[str, tuple[float, ShiftRecord]] = {}   # clutch -> (slip speed at engagement, its shift)
     pending: dict[int, list[tuple[str, ShiftRecord]]] = {}   # step -> clutches to engage then
-    delay_steps = _steps(spec.engage_delay_s, h)
+    # A delay that is not a whole number of steps: the clutch engages at the step the delay ends
+    # in, with its torque for that step scaled by the part of the step that is left, so that the
+    # response is continuous in the delay (a fitted delay needs that).
+    delay_steps = int(math.floor(spec.engage_delay_s / h + 1e-9))
+    delay_part = 1.0 - (spec.engage_delay_s / h - delay_steps)
+    if delay_part < 1e-9:
+        delay_part = 1.0
+    partial: dict[str, float] = {}   # clutch -> full control, to restore after a partial first step
     rows = plant.lock_rows(d)
     has_row, rows_sel = rows >= 0, rows[rows >= 0]
     lock_all = np.zeros((n_steps, len(layout.clutches)))
@@ -366,7 +373,7 @@ def run(spec: RunSpec) -> RunResult:
                 stop_slip(c)
                 slipping.pop(c, None)
             for c in rec.oncoming:
-                if delay_steps:
+                if spec.engage_delay_s > 0:
                     pending.setdefault(k + delay_steps, []).append((c, rec))
                 else:
                     engage(c, k, rec)
@@ -377,6 +384,10 @@ def run(spec: RunSpec) -> RunResult:
         for c, rec in pending.pop(k, ()):
             if c in layout.gears[gear]:   # not released again in the meantime
                 engage(c, k, rec)
+                a = plant.act_clutch[plant.clutch_index[c]]
+                if c in slipping and delay_part < 1.0:
+                    partial[c] = float(d.ctrl[a])
+                    d.ctrl[a] *= delay_part
                 changed = True
         if changed:
             rows = plant.lock_rows(d)
@@ -403,6 +414,10 @@ def run(spec: RunSpec) -> RunResult:
         if rows_sel.size:
             lock_all[k, has_row] = d.efc_force[rows_sel]
 
+        for c, full in partial.items():
+            if c in slipping:
+                d.ctrl[plant.act_clutch[plant.clutch_index[c]]] = full
+        partial.clear()
         if slipping:
             for c, (s0, srec) in list(slipping.items()):
                 s = plant.slip_speed(d, c)
