@@ -100,6 +100,19 @@ def test_diagnose_rejects_a_short_recording_and_a_shift_mismatch(tmp_path, capsy
     assert not out.exists()
 
 
+def test_diagnose_rejects_output_speed_in_rad_s(tmp_path, capsys):
+    # The reader checks the input column against the set speed; the diagnosis, knowing the gears,
+    # checks the output column too.
+    scenario = load_scenario("bench_base")
+    _, rec = _recording(tmp_path, scenario, [], seed=6)
+    ch = dict(rec.channels)
+    ch["output_speed_rpm"] = ch["output_speed_rpm"] * (2 * math.pi / 60)
+    write_recording(tmp_path / "rad.csv", Recording(meta=rec.meta, time_s=rec.time_s, channels=ch))
+    assert main(["diagnose", str(scenario.path), str(tmp_path / "rad.csv"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "column output_speed_rpm" in err and "rad/s" in err and len(err.splitlines()) == 1
+
+
 @pytest.mark.slow
 def test_no_effect_recording_gives_none(tmp_path):
     # A rig with no effect (but perturbed parameters, noise, quantization, latency): after

@@ -4,11 +4,9 @@ code 3 with the message on one line, writing nothing.
 
 The faults are physical: a torque ripple of 1e12 N m, a load of 1e12 N m, a PI with an absurd gain
 and torque limit, a state event that leaves a member's speed NaN. Every test that makes MuJoCo warn
-runs in its own folder: MuJoCo's default warning handler appends to ``MUJOCO_LOG.TXT`` in the
-current directory.
-
-The strict xfails at the end pin what the fault messages do not do yet (see their reasons); each
-one fails once fixed, and its marker should then be removed.
+runs in its own folder, and the last tests check that the run's own warning handler keeps
+MuJoCo from printing or writing ``MUJOCO_LOG.TXT``, that the message names the member MuJoCo
+blames and the step the fault arose in.
 """
 
 from __future__ import annotations
@@ -147,10 +145,8 @@ def test_console_script_fault_no_traceback(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-# ----- what the fault messages do not do yet (strict xfails) --------------------------------
+# ----- fault messages: one line, the member and the step ------------------------------------
 
-@pytest.mark.xfail(strict=True, reason="MuJoCo's own handler prints 'WARNING: ...' and a blank line to stderr "
-                   "and appends to MUJOCO_LOG.TXT in the current folder: install mujoco.set_mju_user_warning")
 def test_fault_stderr_is_exactly_one_line_and_no_mujoco_log(tmp_path):
     path = tmp_path / "fault.toml"
     path.write_text(FAULTY["load_1e12_Nm"])
@@ -161,8 +157,6 @@ def test_fault_stderr_is_exactly_one_line_and_no_mujoco_log(tmp_path):
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
-@pytest.mark.xfail(strict=True, reason="_check names the largest |qacc| after MuJoCo's auto-reset (always the "
-                   "first coordinate, 'sun') and the time of the check, up to CHECK_EVERY steps late")
 def test_fault_message_names_the_faulty_member_and_step(base):
     h = base.timestep_s
 
@@ -179,8 +173,6 @@ def test_fault_message_names_the_faulty_member_and_step(base):
     assert abs(float(TIME_RE.search(text).group(1)) - 0.0505) <= h + 1e-12, text
 
 
-@pytest.mark.xfail(strict=True, reason="a bad control (mjWARN_BADCTRL; MuJoCo then zeroes every control) is "
-                   "reported with the largest acceleration, not with the actuator MuJoCo names")
 def test_bad_control_message_names_the_actuator(base):
     spec = replace(base, load_torque_Nm=1e12)
     with pytest.raises(TwinRunError) as info:

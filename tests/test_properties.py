@@ -12,9 +12,8 @@ random bytes and garbled TOML) and the recording reader (random bytes, random te
 recordings) either accept the input or raise ``TwinInputError`` whose text is one line naming the
 file; never any other exception. What they accept is then valid.
 
-The last section pins the known gaps (bad input that still ends in another exception or a
-multi-line message) as strict xfails: each one turns into a failure once it is fixed, and its
-marker should then be removed.
+The last section holds the bad input these tests found escaping as another exception or a
+multi-line message; each now ends in a one-line TwinInputError.
 """
 
 from __future__ import annotations
@@ -507,8 +506,8 @@ def test_valid_random_recordings_are_accepted(scratch, text):
 
 
 # =============================================================================================
-# known gaps: bad input that does not yet end in a one-line TwinInputError (exit code 2).
-# Strict xfails: each one fails once fixed; then remove its marker.
+# bad input found by these tests that once escaped as another exception; each now ends in a
+# one-line TwinInputError (exit code 2)
 
 def _parse_error(raw) -> TwinInputError:
     with pytest.raises(TwinInputError) as info:
@@ -518,29 +517,17 @@ def _parse_error(raw) -> TwinInputError:
 
 
 GAPS = [
-    pytest.param({"model": "underdrive", "run": {"duration_s": 10**400}}, id="integer-beyond-64-bit",
-                 marks=pytest.mark.xfail(strict=True, raises=OverflowError,
-                                         reason="math.isfinite(int) overflows in scenario._check_keys")),
-    pytest.param({"model": "underdrive", "shifts": [{"t_s": 10**400, "to": "gear2"}]}, id="shift-time-beyond-64-bit",
-                 marks=pytest.mark.xfail(strict=True, raises=OverflowError, reason="as above")),
-    pytest.param({"model": "under\x00drive"}, id="nul-in-model-name",
-                 marks=pytest.mark.xfail(strict=True, raises=ValueError,
-                                         reason="open() raises ValueError (embedded null byte) in load_layout")),
-    pytest.param({"model": "under\ndrive"}, id="newline-in-model-name",
-                 marks=pytest.mark.xfail(strict=True, reason="the layout path is printed unquoted: two lines")),
-    pytest.param({"model": "underdrive", "run": {"dur\nation_s": 1.0}}, id="newline-in-key",
-                 marks=pytest.mark.xfail(strict=True, reason="field names are printed unquoted: two lines")),
-    pytest.param({"model": "<tmp>/layout.png"}, id="model-is-binary-file",
-                 marks=pytest.mark.xfail(strict=True, raises=UnicodeDecodeError,
-                                         reason="load_layout does not catch UnicodeDecodeError")),
-    pytest.param({"model": "<tmp>/layouts.d"}, id="model-is-a-folder",
-                 marks=pytest.mark.xfail(strict=True, raises=IsADirectoryError,
-                                         reason="load_layout does not catch IsADirectoryError")),
+    pytest.param({"model": "underdrive", "run": {"duration_s": 10**400}}, id="integer-beyond-64-bit"),
+    pytest.param({"model": "underdrive", "shifts": [{"t_s": 10**400, "to": "gear2"}]}, id="shift-time-beyond-64-bit"),
+    pytest.param({"model": "under\x00drive"}, id="nul-in-model-name"),
+    pytest.param({"model": "under\ndrive"}, id="newline-in-model-name"),
+    pytest.param({"model": "underdrive", "run": {"dur\nation_s": 1.0}}, id="newline-in-key"),
+    pytest.param({"model": "<tmp>/layout.png"}, id="model-is-binary-file"),
+    pytest.param({"model": "<tmp>/layouts.d"}, id="model-is-a-folder"),
     # start = 'rest' so that the parser builds no reduced model: with 'steady' it allocates a dense
     # (2 n + 4)^2 M and the lists of 2 n planet names (MemoryError, or the OOM killer)
     pytest.param({"model": "underdrive", "run": {"start": "rest"}, "params": {"n_planets": 1e9}},
-                 id="absurd-planet-count",
-                 marks=pytest.mark.xfail(strict=True, reason="no upper bound on n_planets")),
+                 id="absurd-planet-count"),
 ]
 
 
@@ -557,14 +544,9 @@ def test_known_gap_parse_scenario(raw, tmp_path):
 
 
 RUN_GAPS = [
-    pytest.param("[run]\nduration_s = 1e300\n", id="duration-of-1e300-steps",
-                 marks=pytest.mark.xfail(strict=True, raises=ValueError,
-                                         reason="no bound on duration_s / timestep_s: numpy cannot allocate")),
-    pytest.param("[run]\ntimestep_s = 1e-300\n", id="timestep-of-1e-300",
-                 marks=pytest.mark.xfail(strict=True, raises=ValueError, reason="as above")),
-    pytest.param("[params]\nI_r2 = 1e-30\n", id="inertia-below-mujoco-minimum",
-                 marks=pytest.mark.xfail(strict=True, raises=ValueError,
-                                         reason="positive but below mjMINVAL: MuJoCo's compiler refuses it")),
+    pytest.param("[run]\nduration_s = 1e300\n", id="duration-of-1e300-steps"),
+    pytest.param("[run]\ntimestep_s = 1e-300\n", id="timestep-of-1e-300"),
+    pytest.param("[params]\nI_r2 = 1e-30\n", id="inertia-below-mujoco-minimum"),
 ]
 
 
@@ -577,9 +559,6 @@ def test_known_gap_twin_run_exit_2(extra, tmp_path, capsys):
     assert one_line(err.strip()) and str(path) in err
 
 
-@pytest.mark.xfail(strict=True, raises=TypeError,
-                   reason="TwinInputError(where, field, expected) does not survive pickling (no __reduce__): raised "
-                          "in a worker process (bank, diagnosis) it breaks the pool")
 def test_known_gap_input_error_survives_pickling():
     import pickle
 

@@ -103,6 +103,7 @@ def experiment(scenario: Scenario, recording_path: str | Path, drive: str = "con
         except ValueError:
             raise TwinInputError(where, f"metadata {key}", f"expected a latency in s, got {meta.extra[key]!r}") from None
 
+    _check_output_units(scenario, rec, where)
     channels = tuple(c for c in CHANNELS if c in rec.channels)
     if drive == "torque":
         # the torque read at t was applied at t - latency
@@ -112,6 +113,34 @@ def experiment(scenario: Scenario, recording_path: str | Path, drive: str = "con
         raise TwinInputError("twin diagnose", "--drive", f"expected one of {DRIVES}, got {drive!r}")
     return Experiment(str(scenario.path), str(recording_path), spec, rec, latency("speed_latency_s"),
                       latency("torque_latency_s"), channels, drive)
+
+
+def _check_output_units(scenario: Scenario, rec: Recording, where: str) -> None:
+    """The reader checks the input speed's unit against the set speed; with the scenario's gears
+    the output can be checked too: its median after start-up near set speed / ratio in rad/s,
+    and not near it in rpm, means the column holds rad/s."""
+    from twin.reduced import build_reduced
+    from twin.units import RPM_PER_RAD_S
+
+    set_rpm = rec.meta.set_speed_rpm
+    if set_rpm == 0:
+        return
+    red = build_reduced(scenario.layout, scenario.spec.params)
+    gears = {scenario.spec.initial_gear, *(s.to for s in scenario.spec.shifts)}
+    expected = []
+    for g in gears:
+        try:
+            expected.append(set_rpm / red.gear_ratio(g))
+        except ValueError:   # no single ratio (neutral, tie-up)
+            continue
+    y = rec.output_speed_rpm
+    med = float(np.median(y[len(y) // 10:]))
+    as_rad = any(abs(med - e / RPM_PER_RAD_S) <= 0.05 * abs(e / RPM_PER_RAD_S) for e in expected)
+    as_rpm = any(abs(med - e) <= 0.5 * abs(e) for e in expected)
+    if expected and as_rad and not as_rpm:
+        raise TwinInputError(where, "column output_speed_rpm",
+                             f"expected rpm; its median {med:.4g} is the gear's output speed in rad/s "
+                             f"({', '.join(f'{e / RPM_PER_RAD_S:.4g}' for e in expected)} rad/s)")
 
 
 def noise_sigma(y: np.ndarray) -> float:

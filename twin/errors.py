@@ -16,7 +16,17 @@ class TwinInputError(Exception):
         self.where = str(where)
         self.field = field
         self.expected = expected
-        super().__init__(f"{self.where}: {field}: {expected}")
+        super().__init__(_one_line(f"{self.where}: {field}: {expected}"))
+
+    def __reduce__(self):   # picklable (worker processes): the default would call __init__(message)
+        return (type(self), (self.where, self.field, self.expected))
+
+
+def _one_line(text: str) -> str:
+    """Line breaks of any kind (a file or key name may hold one) escaped, so the message stays one line."""
+    if len(text.splitlines()) <= 1 and not text.endswith(("\n", "\r")):
+        return text
+    return "".join(repr(ch)[1:-1] if ch.splitlines() != [ch] or ch in "\n\r" else ch for ch in text)
 
 
 class TwinRunError(Exception):

@@ -22,6 +22,8 @@ MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 # 0.1 mm and misses it by 0.1 mm in both sets, so the check allows rounding of the printed
 # digits but not a real geometric inconsistency.
 RADIUS_TOLERANCE_M = 5e-4
+# MuJoCo's compiler refuses moving bodies with mass or inertia below mjMINVAL (1e-15)
+MIN_MASS_OR_INERTIA = 1e-12
 
 # What each parameter unit admits. Lengths, masses and inertias must be positive; damping and
 # torque capacities may be zero (a frictionless bearing, a clutch that cannot slip-engage).
@@ -183,6 +185,11 @@ def load_layout(name_or_path: str | Path) -> Layout:
         raise TwinInputError(where, "model", "no such layout file; expected models/<name>/layout.toml") from None
     except tomllib.TOMLDecodeError as exc:
         raise TwinInputError(where, "syntax", f"invalid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise TwinInputError(where, "model", "not UTF-8 text; expected a layout TOML file") from None
+    except (OSError, ValueError) as exc:   # a folder, no permission, a NUL in the name
+        raise TwinInputError(where, "model", f"cannot read the layout file ({type(exc).__name__}); expected "
+                             "models/<name>/layout.toml") from None
 
     parameters = {}
     for pname, entry in _require(raw, "parameters", where, dict, "a [parameters] table").items():
@@ -277,12 +284,20 @@ def check_params(layout: Layout, params: Mapping[str, float], where: str) -> Non
             raise TwinInputError(where, field_name, f"expected a finite number, got {value}")
         if p.unit in _POSITIVE_UNITS and not value > 0:
             raise TwinInputError(where, field_name, f"expected a positive value in {p.unit}, got {value}")
+        if p.unit in ("kg", "kg m^2") and value < MIN_MASS_OR_INERTIA:
+            raise TwinInputError(where, field_name, f"expected at least {MIN_MASS_OR_INERTIA:g} {p.unit} (MuJoCo "
+                                 f"refuses lighter moving bodies), got {value}")
         if p.unit in _NONNEGATIVE_UNITS and not value >= 0:
             raise TwinInputError(where, field_name, f"expected a value >= 0 in {p.unit}, got {value}")
         if p.unit in _COUNT_UNITS and not (value >= 1 and float(value).is_integer()):
             raise TwinInputError(where, field_name, f"expected a whole number >= 1, got {value}")
     for s in layout.pgs:
         r_s, r_p, r_r = params[s.r_s], params[s.r_p], params[s.r_r]
+        n = params["n_planets"]
+        if n >= 2 and (r_s + r_p) * math.sin(math.pi / n) <= r_p:
+            n_max = max(1, math.ceil(math.pi / math.asin(r_p / (r_s + r_p))) - 1)   # sin(pi/k) > r_p/(r_s+r_p)
+            raise TwinInputError(where, "params.n_planets", f"expected at most {n_max} planets of {s.r_p} = {r_p:g} m "
+                                 f"around {s.r_s} = {r_s:g} m in {s.name} (more would overlap), got {n:g}")
         miss = r_r - (r_s + 2 * r_p)
         if abs(miss) > RADIUS_TOLERANCE_M:
             raise TwinInputError(

@@ -28,6 +28,9 @@ SETTLE_TIMECONSTS = 20.0
 MAX_TIMESTEP_S = 1e-3   # the PI loop's fastest closed-loop pole (~40 rad/s) needs far less; this
                         # bound keeps the lock and mesh time constants (multiples of dt) short
 
+MAX_STEPS = 10_000_000   # 1000 s at 0.1 ms; the run keeps every step's velocities and forces
+BYTES_PER_STEP = 400
+
 # The schema: table -> key -> (type, description of what is expected)
 _NUM = (int, float)
 _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
@@ -70,7 +73,7 @@ def _check_keys(table: Mapping, schema: Mapping, where: str, prefix: str) -> Non
         kind, expected = schema[key]
         if isinstance(value, bool) or not isinstance(value, kind):
             raise TwinInputError(where, field_name, f"expected {expected}, got {value!r}")
-        if kind is _NUM and not math.isfinite(value):
+        if kind is _NUM and not (abs(value) < 1e300 if isinstance(value, int) else math.isfinite(value)):
             raise TwinInputError(where, field_name, f"expected {expected}, got {value!r}")
 
 
@@ -182,6 +185,10 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
     preroll = float(run_t.get("preroll_s", 0.0))
     if preroll < 0:
         raise TwinInputError(where, "run.preroll_s", f"expected a settling time >= 0 s, got {preroll}")
+    steps = (duration + preroll) / h
+    if steps > MAX_STEPS:
+        raise TwinInputError(where, "run.duration_s", f"expected at most {MAX_STEPS:.0e} steps of run.timestep_s "
+                             f"(each step keeps about {BYTES_PER_STEP} bytes of history), got {steps:.3g}")
 
     shifts = []
     current = gear

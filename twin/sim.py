@@ -233,17 +233,50 @@ def damping_vector(reduced: ReducedModel) -> np.ndarray:
 
 
 def _check(d: mujoco.MjData, plant: _Plant, k: int, h: float) -> None:
-    """Stop with a clear message on MuJoCo warnings or non-finite state."""
+    """Stop with a clear message on non-finite state (MuJoCo warnings: :func:`_check_warnings`)."""
     bad = ~np.isfinite(d.qvel[plant.dof]) | ~np.isfinite(d.qpos[plant.qadr])
     if bad.any():
         names = [plant.reduced.coords[i] for i in np.flatnonzero(bad)]
         raise TwinRunError(f"non-finite state at t = {k * h:.6f} s in {', '.join(names)}")
-    warned = [mujoco.mjtWarning(i).name for i in range(len(d.warning)) if d.warning[i].number > 0]
-    if warned:
-        worst = int(np.argmax(np.abs(d.qacc[plant.dof])))
-        raise TwinRunError(
-            f"MuJoCo warning {', '.join(warned)} by t = {k * h:.6f} s (largest acceleration in "
-            f"{plant.reduced.coords[worst]}); the run was stopped")
+    _check_warnings(d, plant.m, k, h)
+
+
+def _warning_place(m: mujoco.MjModel, w: mujoco.mjtWarning, info: int) -> str:
+    """Where MuJoCo says a warning arose (its lastinfo), by name."""
+    W = mujoco.mjtWarning
+    if w in (W.mjWARN_BADQACC, W.mjWARN_BADQVEL) and 0 <= info < m.nv:
+        return f" in {m.joint(m.dof_jntid[info]).name}"
+    if w == W.mjWARN_BADQPOS and 0 <= info < m.nq:
+        j = int(np.searchsorted(m.jnt_qposadr, info, side="right")) - 1
+        return f" in {m.joint(j).name}"
+    if w == W.mjWARN_BADCTRL and 0 <= info < m.nu:
+        trn, tid = int(m.actuator_trntype[info]), int(m.actuator_trnid[info, 0])
+        on = (m.joint(tid).name if trn == mujoco.mjtTrn.mjTRN_JOINT
+              else m.tendon(tid).name if trn == mujoco.mjtTrn.mjTRN_TENDON else "?")
+        return f" in actuator {m.actuator(info).name} (on {on})"
+    return ""
+
+
+# mj_step checks positions, then velocities, then computes the controls and constraints, then
+# checks accelerations: the first of these a step raises is the cause, the others follow from it
+_WARNING_ORDER = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADCTRL")
+
+
+def _check_warnings(d: mujoco.MjData, m: mujoco.MjModel, k: int, h: float) -> None:
+    """Raise on any MuJoCo warning, naming where MuJoCo saw the first one and the step it arose in."""
+    number = d.warning.number
+    if number.any():
+        raised = sorted((mujoco.mjtWarning(i) for i in np.flatnonzero(number)),
+                        key=lambda w: _WARNING_ORDER.index(w.name) if w.name in _WARNING_ORDER else len(_WARNING_ORDER))
+        first = raised[0]
+        then = f" (then {', '.join(w.name for w in raised[1:])})" if raised[1:] else ""
+        raise TwinRunError(f"MuJoCo warning {first.name}{_warning_place(m, first, int(d.warning[first].lastinfo))} "
+                           f"at t = {k * h:.6f} s{then}; the run was stopped")
+
+
+def _quiet_warning(message: str) -> None:
+    """MuJoCo's default handler prints to the terminal and appends to MUJOCO_LOG.TXT in the current
+    folder; the run reports every warning itself, from d.warning."""
 
 
 def _steps(t: float, h: float) -> int:
@@ -257,8 +290,22 @@ def run(spec: RunSpec) -> RunResult:
         raise ValueError("controller.kd: the twin's controller is PI; expected kd = 0")
     reduced = build_reduced(layout, spec.params)
     model = compile_model(spec)
+    # no auto-reset: a state MuJoCo finds bad stays as the step left it, and the run stops there
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     plant = _Plant(model, reduced, spec.mods)
     d = mujoco.MjData(model)
+    warned = d.warning.number          # a view: any MuJoCo warning shows here at once
+    previous_handler = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(_quiet_warning)
+    try:
+        return _run(spec, reduced, model, plant, d, warned)
+    finally:
+        mujoco.set_mju_user_warning(previous_handler)
+
+
+def _run(spec, reduced, model, plant, d, warned) -> RunResult:
+    layout, h = spec.layout, spec.timestep_s
+    clean = warned.tobytes()           # comparing bytes costs 0.15 us a step, warned.any() 0.75 us
     n_steps = int(round(spec.duration_s / h))
     ctrl = spec.controller
 
@@ -302,6 +349,8 @@ def run(spec: RunSpec) -> RunResult:
     for k in range(n_pre):
         apply_ripple()
         mujoco.mj_step(model, d)
+        if warned.tobytes() != clean:
+            _check_warnings(d, model, k - n_pre, h)
         if (k + 1) % CHECK_EVERY == 0:
             _check(d, plant, k + 1 - n_pre, h)
 
@@ -406,6 +455,8 @@ def run(spec: RunSpec) -> RunResult:
             apply_ripple()
         slip_before = {c: plant.slip_speed(d, c) for c in slipping} if slipping else None
         mujoco.mj_step(model, d)
+        if warned.tobytes() != clean:
+            _check_warnings(d, model, k, h)   # the step that started at t = k h
         qvel_all[k + 1] = d.qvel
         frc_act[k] = d.qfrc_actuator
         frc_pas[k] = d.qfrc_passive
