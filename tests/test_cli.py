@@ -12,7 +12,6 @@ from pathlib import Path
 import pytest
 
 from twin.cli import main
-from twin.errors import TwinInputError
 from twin.scenario import list_scenarios, load_scenario
 
 SHORT = """

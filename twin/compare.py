@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 
 from twin.reduced import member_speeds
 from twin.sim import RunResult, ShiftRecord

@@ -28,7 +28,6 @@ The steps (README, "Diagnosis"):
 from __future__ import annotations
 
 import math
-import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
@@ -227,14 +226,12 @@ def simulate(exp: Experiment, effects: Sequence[EffectInstance], spec: RunSpec |
         return None
     m = measure(result, effects)
     t = exp.recording.time_s
-    h = spec.timestep_s
     dt = 1.0 / exp.recording.meta.sample_rate_hz
     out = {}
     for ch in exp.channels:
         # encoder speed: the angle difference over the last sample period, centred dt/2 earlier
         lag = exp.speed_latency_s + dt / 2 if ch.endswith("_rpm") else exp.torque_latency_s
         out[ch] = np.interp(t - lag, m.t_s, m.channels[ch])
-    del h
     return out
 
 
@@ -386,6 +383,18 @@ class Fit:
             else:
                 out.update({"options": dict(e.options), **vals})
         return out
+
+
+def _effects_builder(variants_, free, fixed, layout):
+    """z (the free parameters in fitting units, in ``free`` order) -> the effect instances."""
+    def effects_fn(z):
+        effs = []
+        for i, (eid, opts) in enumerate(variants_):
+            zi = [z[j] for j, (ei, _) in enumerate(free) if ei == i]
+            ni = [name for ei, name in free if ei == i]
+            effs.append(_effect_from(eid, opts, ni, zi, fixed[i], layout))
+        return effs
+    return effects_fn
 
 
 def _free_params(eid: str) -> list[str]:
@@ -554,13 +563,7 @@ class Diagnosis:
                           0.01 * (EFFECTS[variants_[i][0]].param(nm).upper - EFFECTS[variants_[i][0]].param(nm).lower)
                           for i, nm in free])
 
-        def effects_fn(z):
-            effs = []
-            for i, (eid, opts) in enumerate(variants_):
-                zi = [z[j] for j, (ei, _) in enumerate(free) if ei == i]
-                ni = [name for ei, name in free if ei == i]
-                effs.append(_effect_from(eid, opts, ni, zi, fixed[i], self.layout))
-            return effs
+        effects_fn = _effects_builder(variants_, free, fixed, self.layout)
 
         cache = {}
 
@@ -589,8 +592,6 @@ class Diagnosis:
         sol = least_squares(fun, z0, jac=jac, bounds=(lo, hi), max_nfev=self.max_nfev, x_scale="jac")
         effects = effects_fn(sol.x)
         n = len(self.exp.channels) * len(self.exp.recording.time_s)
-        sim_res = sol.fun
-        _, _, x = self._project(np.zeros(n), taken)   # placeholder to size x; recomputed below
         (sim,) = self.ev.many(self._tasks([effects], [x_sim]))
         r, prior, x = self._project(residuals(self.exp, sim, self.sigma), taken)
         # parameter uncertainty: Gauss-Newton covariance, inflated by the autocorrelation time
@@ -604,7 +605,6 @@ class Diagnosis:
                 std[name] = float(effects[i].values[name] * math.log(10) * sd) if p.log else float(sd)
         except (np.linalg.LinAlgError, ValueError):
             pass
-        del sim_res
         return Fit("+".join(e.label() for e in effects), effects, free, x, r, prior, std)
 
     def screen(self) -> list[tuple[float, str, dict, dict]]:
@@ -641,13 +641,7 @@ class Diagnosis:
         taken = self._taken(variants_)
         idx = [i for i in range(len(self.nuis.names)) if i not in taken]
 
-        def effects_fn(z):
-            effs = []
-            for i, (eid, opts) in enumerate(variants_):
-                zi = [z[j] for j, (ei, _) in enumerate(free) if ei == i]
-                ni = [name for ei, name in free if ei == i]
-                effs.append(_effect_from(eid, opts, ni, zi, fixed[i], self.layout))
-            return effs
+        effects_fn = _effects_builder(variants_, free, fixed, self.layout)
 
         sol = self._least_squares(effects_fn, np.array(z0, dtype=float), fit.x_nuis[idx], idx, bounds)
         n = len(self.exp.channels) * len(self.exp.recording.time_s)
@@ -897,7 +891,7 @@ def report_markdown(result: dict) -> str:
     for c in result["candidates"][:6]:
         ps = ", ".join(f"{k}={val:.3g}" for k, val in c["params"].items() if isinstance(val, float) and not k.endswith("_std"))
         lines.append(f"| {c['effect']} | {c['score']:.1f} | {ps} |")
-    lines += ["", f"Calibration (relative change of each toleranced parameter): " +
+    lines += ["", "Calibration (relative change of each toleranced parameter): " +
               ", ".join(f"{k} {v:+.3%}" for k, v in result["calibration"].items()),
               "", f"{result['simulations']} twin simulations, {result.get('wall_time_s', 0):.1f} s."]
     return "\n".join(lines) + "\n"

@@ -20,7 +20,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from twin.errors import TwinInputError, near_miss
-from twin.mjcf import Coupling, ModelMods
+from twin.mjcf import Coupling
 from twin.units import rpm_from_rad_s
 
 CHANNELS = ("input_speed_rpm", "output_speed_rpm", "input_torque_Nm")

@@ -277,7 +277,7 @@ def build_xml(layout: Layout, params: Params, *, gains: ControllerGains, numeric
     w(f"    <!-- Drive motor on {layout.input}: a PI speed controller built from two actuators, both with the set")
     w("         speed (rad/s) as control. motor_p: kv (w_set - w); motor_i integrates w_set into its activation")
     w("         (a reference angle) and pushes kp (reference - angle) = Ki * integral of the speed error.")
-    w(f"         The joint's actuatorfrcrange clamps their sum to the motor's torque limit. -->")
+    w("         The joint's actuatorfrcrange clamps their sum to the motor's torque limit. -->")
     w(f'    <velocity name="motor_p" joint="{drive}" kv="{_f(gains.kp)}"/>')
     w(f'    <intvelocity name="motor_i" joint="{drive}" kp="{_f(gains.ki)}" actrange="-1e9 1e9"/>')
     w("    <!-- Open-loop drive torque (N m), used instead of the PI when a run replays a recorded torque. -->")

@@ -18,7 +18,7 @@ dw = I0^-1 T^T iota with I0 = T^T M T.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 import scipy.linalg

@@ -12,13 +12,16 @@ import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 from twin.errors import TwinInputError, near_miss
 from twin.layout import Layout, load_layout, resolve_params
 from twin.mjcf import Numerics
 from twin.sim import CLUTCH_MODELS, STARTS, Controller, RunSpec, ShiftCommand
 from twin.units import rad_s_from_rpm
+
+if TYPE_CHECKING:
+    from twin.paper import PaperOptions
 
 SCENARIOS_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 

@@ -285,7 +285,7 @@ def _steps(t: float, h: float) -> int:
 
 
 def run(spec: RunSpec) -> RunResult:
-    layout, h = spec.layout, spec.timestep_s
+    layout = spec.layout
     if spec.controller.kd != 0:
         raise ValueError("controller.kd: the twin's controller is PI; expected kd = 0")
     reduced = build_reduced(layout, spec.params)
