@@ -136,7 +136,7 @@ def test_drag_is_named_and_fitted(tmp_path):
     write_recording(tmp_path / "val.csv", val_rec)
     result, _ = diagnose(scenario, path, validate_path=tmp_path / "val.csv", jobs=2)
     assert result["verdict"] == "clutch_drag", result["candidates"][:3]
-    fitted = result["candidates"][0]["params"]
+    fitted = result["chosen_params"]
     assert abs(fitted["drag_Nms_per_rad"] - 0.02) < 3 * fitted["drag_Nms_per_rad_std"] + 1e-3
     v = result["validation"]
     assert v["rms_after"]["input_torque_Nm"] < v["rms_before"]["input_torque_Nm"]

@@ -38,7 +38,7 @@ def _param_errors(result: dict, answer: dict) -> list[float]:
     if answer["kind"] != "single" or _verdict_ids(result["verdict"]) != _truth_label(answer):
         return []
     truth = answer["effects"][0]["values"]
-    fitted = result["candidates"][0]["params"]
+    fitted = result["chosen_params"]
     out = []
     for k, v in truth.items():
         if k in fitted and isinstance(fitted[k], float) and k != "rotor_fraction" and v != 0:

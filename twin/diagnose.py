@@ -805,6 +805,8 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
             "mismatch_detail": mismatch,
             "verdict": verdict,
             "chosen": chosen.label,
+            "chosen_params": chosen.params_json(),
+            "chosen_score": base_score - chosen.stats.bic_eff,
             "candidates": candidates,
             "calibration": dict(zip(dg.nuis.names, map(float, chosen.x_nuis))),
             "rms_before": rms(r_nom), "rms_calibrated": rms(cal.residual), "rms_after": rms(chosen.residual),
@@ -848,7 +850,6 @@ def report_markdown(result: dict) -> str:
     """The diagnosis in words a transmission engineer reads in a minute."""
     lines = [f"# Diagnosis of {Path(result['recording']).name}", ""]
     v = result["verdict"]
-    top = result["candidates"][0] if result["candidates"] else None
     if v == "none":
         lines.append("**Verdict: none.** After calibrating the rig's toleranced parameters the twin explains the "
                      "recording to the noise; no effect of the library earns its extra parameters.")
@@ -856,9 +857,9 @@ def report_markdown(result: dict) -> str:
         lines.append(f"**Verdict: unexplained.** The best candidate ({result['chosen']}) still leaves structured "
                      f"residual: {result['unexplained']}. The missing physics is likely outside the library.")
     else:
-        lines.append(f"**Verdict: {v}.** Evidence {top['score']:.0f} (effective BIC units over the calibrated twin; "
-                     f"10 is very strong).")
-        params = {k: val for k, val in top["params"].items() if k != "options"}
+        lines.append(f"**Verdict: {v}.** Evidence {result['chosen_score']:.0f} (effective BIC units over the calibrated "
+                     f"twin; 10 is very strong).")
+        params = {k: val for k, val in result["chosen_params"].items() if k != "options"}
         lines.append("")
         lines.append("Fitted parameters (1 sigma, inflated by the residual's autocorrelation time): " +
                      ", ".join(f"{k} = {val:.4g}" for k, val in params.items() if not k.endswith("_std") and
