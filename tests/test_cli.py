@@ -115,3 +115,21 @@ def test_bad_input_no_traceback_through_the_console_script(tmp_path):
 def test_every_scenario_parses(path):
     sc = load_scenario(path)
     assert sc.spec.duration_s > 0
+
+
+def test_benchmark_bad_bank_one_line_exit_2(tmp_path, capsys):
+    assert main(["benchmark", "--bank", str(tmp_path / "nowhere"), "--answers", str(tmp_path / "a.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--bank" in err
+
+
+def test_testbench_keeps_the_answer_apart(tmp_path, capsys):
+    # The recording's folder holds only the recording; the answer goes beside it, not inside.
+    out = tmp_path / "rec"
+    assert main(["testbench", "bench_base", "--out", str(out), "--effect", "clutch_drag:drag_Nms_per_rad=0.02"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["recording.csv"]
+    text = (out / "recording.csv").read_text()
+    assert "clutch_drag" not in text and "drag" not in text
+    answer = json.loads((tmp_path / "rec.answer.json").read_text())
+    assert answer["effects"][0]["id"] == "clutch_drag"
+    assert main(["testbench", "bench_base", "--out", str(out), "--answer", str(out / "key.json")]) == 2

@@ -53,6 +53,12 @@ def _reduction(before: dict, after: dict) -> float:
 
 def run_benchmark(bank_dir: Path, answers_file: Path, *, limit: int | None = None, jobs: int = 2,
                   progress=print) -> dict:
+    from twin.errors import TwinInputError
+
+    if not (Path(bank_dir) / "cases").is_dir():
+        raise TwinInputError(str(bank_dir), "--bank", "expected a bank folder with cases/ (made by twin testbench --bank)")
+    if not Path(answers_file).is_file():
+        raise TwinInputError(str(answers_file), "--answers", "expected the bank's answer key file")
     cases = sorted(p for p in (Path(bank_dir) / "cases").iterdir() if p.is_dir())[:limit]
     results = {}
     for folder in cases:
@@ -62,7 +68,10 @@ def run_benchmark(bank_dir: Path, answers_file: Path, *, limit: int | None = Non
         res["wall_time_s"] = time.perf_counter() - t0
         results[folder.name] = res
         progress(f"{folder.name}: {res['verdict']} ({res['wall_time_s']:.1f} s)")
-    answers = json.loads(Path(answers_file).read_text())["cases"]   # opened only now, to score
+    try:
+        answers = json.loads(Path(answers_file).read_text())["cases"]   # opened only now, to score
+    except (ValueError, KeyError, TypeError):
+        raise TwinInputError(str(answers_file), "cases", "expected the JSON answer key of twin testbench --bank") from None
     return score(results, answers)
 
 
