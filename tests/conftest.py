@@ -13,6 +13,22 @@ from twin.sim import Controller, RunSpec, ShiftCommand, run
 from twin.units import rad_s_from_rpm
 
 
+# A short scenario for command-line tests: steady gear 1, ideal upshift at 0.1 s, 0.3 s long.
+SHORT_SCENARIO = """
+name = "short"
+model = "underdrive"
+[run]
+duration_s = 0.3
+initial_gear = "gear1"
+start = "steady"
+[clutch]
+model = "ideal"
+[[shifts]]
+t_s = 0.1
+to = "gear2"
+"""
+
+
 @pytest.fixture(scope="session")
 def layout():
     return load_layout("underdrive")

@@ -11,22 +11,11 @@ from pathlib import Path
 
 import pytest
 
+from conftest import SHORT_SCENARIO
 from twin.cli import main
 from twin.scenario import list_scenarios, load_scenario
 
-SHORT = """
-name = "short"
-model = "underdrive"
-[run]
-duration_s = 0.3
-initial_gear = "gear1"
-start = "steady"
-[clutch]
-model = "ideal"
-[[shifts]]
-t_s = 0.1
-to = "gear2"
-"""
+SHORT = SHORT_SCENARIO
 
 
 def _write(tmp_path: Path, text: str, name="s.toml") -> Path:

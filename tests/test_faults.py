@@ -22,23 +22,13 @@ import pytest
 
 from conftest import make_spec
 from twin.cli import EXIT_RUN, main
+from conftest import SHORT_SCENARIO
 from twin.errors import TwinRunError
 from twin.scenario import parse_scenario
 from twin.sim import Ripple, StateEvent, run
 
 TIME_RE = re.compile(r"t = (-?\d+\.\d+) s")
-SHORT = """name = "fault"
-model = "underdrive"
-[run]
-duration_s = 0.3
-initial_gear = "gear1"
-start = "steady"
-[clutch]
-model = "ideal"
-[[shifts]]
-t_s = 0.1
-to = "gear2"
-"""
+SHORT = SHORT_SCENARIO.replace('name = "short"', 'name = "fault"')
 FAULTY = {
     "load_1e12_Nm": SHORT + "[load]\ntorque_Nm = 1e12\n",
     "absurd_pi_gain": SHORT + "[controller]\nkp = 1e9\ntorque_limit_Nm = 1e15\n",

@@ -221,6 +221,17 @@ def _check_meta(where: str, meta: RecordingMeta) -> None:
                                  f"trailing spaces, got {value!r}")
 
 
+def _check_finite(where: str, table: np.ndarray, names: list[str], first_line: int | None) -> None:
+    """The first NaN or infinity in file order (row by row), named by column, row and line."""
+    bad = ~np.isfinite(table)
+    if bad.any():
+        i = int(np.argmax(bad.any(axis=1)))
+        j = int(np.argmax(bad[i]))
+        v = float(table[i, j])
+        what = "NaN" if np.isnan(v) else f"infinite value {v!r}"
+        raise TwinInputError(where, _row_field(names[j], i, first_line), f"{what}; expected a finite number")
+
+
 def validate(rec: Recording, *, where: str = "recording", min_duration_s: float | None = None,
              _first_line: int | None = None) -> None:
     """Raise TwinInputError on the first fault of ``rec``; return None when it is a valid recording.
@@ -246,13 +257,7 @@ def validate(rec: Recording, *, where: str = "recording", min_duration_s: float 
     # NaN and infinities: the first in file order (row by row, time first)
     names = [TIME, *rec.channels]
     table = np.column_stack([t, *rec.channels.values()])
-    bad = ~np.isfinite(table)
-    if bad.any():
-        i = int(np.argmax(bad.any(axis=1)))
-        j = int(np.argmax(bad[i]))
-        v = float(table[i, j])
-        what = "NaN" if np.isnan(v) else f"infinite value {v!r}"
-        raise TwinInputError(where, _row_field(names[j], i, _first_line), f"{what}; expected a finite number")
+    _check_finite(where, table, names, _first_line)
 
     # time: strictly increasing, at the metadata's sample rate
     dt = np.diff(t)
@@ -419,13 +424,7 @@ def read_recording(path, *, min_duration_s: float | None = None) -> Recording:
                              f"got {len(data)}")
     table = np.array(data, dtype=np.float64)
     # NaN is reported in file column order, before anything else about the values
-    bad = ~np.isfinite(table)
-    if bad.any():
-        i = int(np.argmax(bad.any(axis=1)))
-        j = int(np.argmax(bad[i]))
-        v = float(table[i, j])
-        what = "NaN" if np.isnan(v) else f"infinite value {v!r}"
-        raise TwinInputError(where, _row_field(header[j], i, first_line), f"{what}; expected a finite number")
+    _check_finite(where, table, header, first_line)
     ti = header.index(TIME)
     rec = Recording(meta=meta, time_s=table[:, ti],
                     channels={name: table[:, j] for j, name in enumerate(header) if j != ti})
