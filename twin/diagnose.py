@@ -18,8 +18,8 @@ The steps (README, "Diagnosis"):
    calibration held, refit the best few jointly with the calibration parameters, then pairs of
    them. Models are compared by a BIC on the *effective* number of samples: residuals are
    autocorrelated, so both the chi-square and the sample count are divided by the residual's
-   integrated autocorrelation time (a white-noise BIC over 1 kHz samples overstates the evidence
-   by that factor, typically 10-50 here).
+   integrated autocorrelation time, by batch means (a white-noise BIC over 1 kHz samples
+   overstates the evidence by that factor).
 6. **Verdict.** ``none`` if no effect gains ``EVIDENCE_MIN``; a pair if it gains that much over the
    best single; ``unexplained`` if the best model still leaves structured residual; and a warning
    when the runner-up is within ``TIE_MARGIN``.
