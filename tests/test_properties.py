@@ -564,3 +564,12 @@ def test_known_gap_input_error_survives_pickling():
 
     exc = pickle.loads(pickle.dumps(TwinInputError("w.toml", "run.duration_s", "expected a duration in s > 0")))
     assert str(exc) == "w.toml: run.duration_s: expected a duration in s > 0"
+
+
+def test_paper_table_number_beyond_a_double():
+    # The [paper] table is checked by the scenario's own key checker: a 400-digit integer is
+    # refused as not finite, like anywhere else in a scenario.
+    raw = {"model": "underdrive", "shifts": [{"t_s": 3.675, "to": "gear2"}],
+           "paper": {"phase": 1, "event_interval_s": 10**400}}
+    err = _parse_error(raw)
+    assert err.field == "paper.event_interval_s"

@@ -98,16 +98,9 @@ def parse_paper_options(table: Any, where: str, spec: RunSpec) -> PaperOptions:
     """Check a scenario's ``[paper]`` table against its run; every bad value is a TwinInputError."""
     if not isinstance(table, dict):
         raise TwinInputError(where, "paper", f"expected a [paper] table, got {table!r}")
-    for key, value in table.items():
-        field_name = f"paper.{key}"
-        if key not in _SCHEMA:
-            raise TwinInputError(where, field_name, f"unknown key{near_miss(key, _SCHEMA)}; expected one of "
-                                 f"{', '.join(_SCHEMA)}")
-        kind, expected = _SCHEMA[key]
-        if (isinstance(value, bool) and kind is not bool) or not isinstance(value, kind):
-            raise TwinInputError(where, field_name, f"expected {expected}, got {value!r}")
-        if kind is _NUM and not math.isfinite(value):
-            raise TwinInputError(where, field_name, f"expected {expected}, got {value!r}")
+    from twin.scenario import check_keys   # here: twin.scenario imports this module for [paper]
+
+    check_keys(table, _SCHEMA, where, "paper.")
     if "phase" not in table:
         raise TwinInputError(where, "paper.phase", f"missing; expected {_SCHEMA['phase'][1]}")
     phase = table["phase"]

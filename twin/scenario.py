@@ -67,16 +67,19 @@ class Scenario:
     paper: "PaperOptions | None" = None   # the [paper] table (twin.paper): the paper's two-phase method
 
 
-def _check_keys(table: Mapping, schema: Mapping, where: str, prefix: str) -> None:
+def check_keys(table: Mapping, schema: Mapping, where: str, prefix: str) -> None:
+    """Every key of ``table`` known to ``schema`` (key -> (type, expected)), of its type, and
+    finite if a number (a boolean is a number only where the schema asks for a boolean)."""
     for key, value in table.items():
         field_name = f"{prefix}{key}"
         if key not in schema:
             raise TwinInputError(where, field_name, f"unknown key{near_miss(key, schema)}; expected one of "
                                  f"{', '.join(schema)}")
         kind, expected = schema[key]
-        if isinstance(value, bool) or not isinstance(value, kind):
+        if (isinstance(value, bool) and kind is not bool) or not isinstance(value, kind):
             raise TwinInputError(where, field_name, f"expected {expected}, got {value!r}")
-        if kind is _NUM and not (abs(value) < 1e300 if isinstance(value, int) else math.isfinite(value)):
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and not (
+                abs(value) < 1e300 if isinstance(value, int) else math.isfinite(value)):
             raise TwinInputError(where, field_name, f"expected {expected}, got {value!r}")
 
 
@@ -110,13 +113,13 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
         if key not in _SCHEMA[""]:
             known = list(_SCHEMA[""]) + sorted(_TABLES)
             raise TwinInputError(where, key, f"unknown key or table{near_miss(key, known)}; expected one of {', '.join(known)}")
-    _check_keys(top, _SCHEMA[""], where, "")
+    check_keys(top, _SCHEMA[""], where, "")
     tables = {}
     for t in _TABLES - {"shifts", "params", "effects", "paper"}:
         value = raw.get(t, {})
         if not isinstance(value, dict):
             raise TwinInputError(where, t, f"expected a [{t}] table, got {value!r}")
-        _check_keys(value, _SCHEMA[t], where, f"{t}.")
+        check_keys(value, _SCHEMA[t], where, f"{t}.")
         tables[t] = value
     params_raw = raw.get("params", {})
     if not isinstance(params_raw, dict):
@@ -125,7 +128,7 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
     if not isinstance(shifts_raw, list) or not all(isinstance(s, dict) for s in shifts_raw):
         raise TwinInputError(where, "shifts", "expected an array of [[shifts]] tables")
     for i, s in enumerate(shifts_raw):
-        _check_keys(s, _SCHEMA["shifts"], where, f"shifts[{i}].")
+        check_keys(s, _SCHEMA["shifts"], where, f"shifts[{i}].")
         for key in ("t_s", "to"):
             if key not in s:
                 raise TwinInputError(where, f"shifts[{i}].{key}", f"missing; expected {_SCHEMA['shifts'][key][1]}")
