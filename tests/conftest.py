@@ -7,9 +7,10 @@ import functools
 
 import pytest
 
-from twin.layout import load_layout
-from twin.reduced import build_reduced
-from twin.sim import Controller, RunSpec, ShiftCommand, run
+from twin.io.layouts import load_layout
+from twin.model.reduced import build_reduced
+from twin.sim.spec import Controller, RunSpec, ShiftCommand
+from twin.sim.run import run
 from twin.units import rad_s_from_rpm
 
 

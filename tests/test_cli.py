@@ -13,7 +13,7 @@ import pytest
 
 from conftest import SHORT_SCENARIO
 from twin.cli import main
-from twin.scenario import list_scenarios, load_scenario
+from twin.io.scenario import list_scenarios, load_scenario
 
 SHORT = SHORT_SCENARIO
 

@@ -28,12 +28,13 @@ from hypothesis import HealthCheck, assume, given, reject, settings
 from hypothesis import strategies as st
 
 from twin.cli import main
-from twin.effects import EFFECTS
+from twin.effects.library import EFFECTS
 from twin.errors import TwinInputError
-from twin.layout import MODELS_DIR, check_params, load_layout
-from twin.recording import REQUIRED_COLUMNS, read_recording
-from twin.reduced import build_reduced, jump_eq11, jump_general
-from twin.scenario import _SCHEMA, _TABLES, load_scenario, parse_scenario
+from twin.io.layouts import MODELS_DIR, load_layout
+from twin.model.layout import check_params
+from twin.io.recording import REQUIRED_COLUMNS, read_recording
+from twin.model.reduced import build_reduced, jump_eq11, jump_general
+from twin.io.scenario import _SCHEMA, _TABLES, load_scenario, parse_scenario
 
 LAYOUT = load_layout("underdrive")
 METHODS = ("svd", "qr", "independent")

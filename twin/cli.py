@@ -18,24 +18,25 @@ EXIT_RUN = 3
 
 
 def _run_scenario(path):
-    from twin.scenario import load_scenario
-    from twin.sim import run
+    from twin.io.scenario import load_scenario
+    from twin.sim.run import run
 
     scenario = load_scenario(path)
     return scenario, run(scenario.spec)
 
 
 def cmd_run(args) -> int:
-    from twin import plots
-    from twin.compare import compare_jumps
-    from twin.outputs import staged_output, write_csv, write_json
-    from twin.report import gear_ratios, summary, traces
+    from twin.report import plots
+    from twin.analysis.compare import compare_jumps
+    from twin.io.outputs import staged_output, write_csv, write_json
+    from twin.report.summary import gear_ratios, summary, traces
 
     t0 = time.perf_counter()
     scenario, result = _run_scenario(args.scenario)
     paper_run = None
     if getattr(scenario, "paper", None) is not None:   # the paper's two-phase method (twin/paper.py)
-        from twin import paper
+        from twin.paper import method as paper
+        from twin.paper import outputs as paper_out
         paper_run = paper.run_paper(scenario, phase1_result=result)
         result = paper_run.result                       # phase 2: the joined trace
     jumps = compare_jumps(result)
@@ -45,9 +46,9 @@ def cmd_run(args) -> int:
     shift_times = [s.t_s for s in scenario.spec.shifts]
     figures = plots.run_figures(tr, shift_times, gear_ratios(scenario), title=scenario.name)
     if paper_run is not None:
-        summ.update(paper.summary_keys(paper_run, scenario.spec.load_torque_Nm))
-        tr = paper.extend_traces(paper_run, tr, scenario.output_rate_hz)
-        figures.update(paper.figures(paper_run, tr, title=scenario.name))
+        summ.update(paper_out.summary_keys(paper_run, scenario.spec.load_torque_Nm))
+        tr = paper_out.extend_traces(paper_run, tr, scenario.output_rate_hz)
+        figures.update(paper_out.figures(paper_run, tr, title=scenario.name))
     with staged_output(Path(args.out)) as tmp:
         write_csv(tmp / "traces.csv", tr.columns)
         for name, fig in figures.items():
@@ -60,22 +61,23 @@ def cmd_run(args) -> int:
 
 
 def cmd_paper(args) -> int:
-    from twin import paper
-    from twin.outputs import _json_default
-    from twin.scenario import load_scenario
+    from twin.paper import method as paper
+    from twin.paper import outputs as paper_out
+    from twin.io.outputs import json_default
+    from twin.io.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     pr = paper.run_paper(scenario)
     if args.json:
-        print(json.dumps(paper.summary_keys(pr, scenario.spec.load_torque_Nm), indent=2, default=_json_default))
+        print(json.dumps(paper_out.summary_keys(pr, scenario.spec.load_torque_Nm), indent=2, default=json_default))
     else:
-        print(paper.report_text(pr, scenario.spec.load_torque_Nm))
+        print(paper_out.report_text(pr, scenario.spec.load_torque_Nm))
     return 0
 
 
 def cmd_jump(args) -> int:
-    from twin.compare import compare_jumps
-    from twin.report import jump_table
+    from twin.analysis.compare import compare_jumps
+    from twin.report.summary import jump_table
 
     _, result = _run_scenario(args.scenario)
     print(jump_table(compare_jumps(result)))
@@ -83,8 +85,8 @@ def cmd_jump(args) -> int:
 
 
 def cmd_params(args) -> int:
-    from twin.report import resolved_parameters
-    from twin.scenario import load_scenario
+    from twin.report.summary import resolved_parameters
+    from twin.io.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     params = resolved_parameters(scenario)
@@ -98,8 +100,8 @@ def cmd_params(args) -> int:
 
 
 def cmd_model(args) -> int:
-    from twin.layout import MODELS_DIR, load_layout
-    from twin.mjcf import ControllerGains, build_xml
+    from twin.io.layouts import MODELS_DIR, load_layout
+    from twin.model.mjcf import ControllerGains, build_xml
 
     layout = load_layout(args.name)
     c = layout.controller
@@ -120,9 +122,9 @@ def cmd_model(args) -> int:
 
 
 def cmd_controller(args) -> int:
-    from twin import control
-    from twin.reduced import build_reduced
-    from twin.scenario import load_scenario
+    from twin.analysis import control
+    from twin.model.reduced import build_reduced
+    from twin.io.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     layout, spec = scenario.layout, scenario.spec
@@ -159,11 +161,11 @@ def cmd_controller(args) -> int:
 
 
 def cmd_testbench(args) -> int:
-    from twin import testbench
+    from twin.rig import bank, testbench
     from twin.errors import TwinInputError
-    from twin.outputs import staged_output, write_json
-    from twin.recording import write_recording
-    from twin.scenario import load_scenario
+    from twin.io.outputs import staged_output, write_json
+    from twin.io.recording import write_recording
+    from twin.io.scenario import load_scenario
 
     if args.bank:
         if not args.answers:
@@ -172,7 +174,7 @@ def cmd_testbench(args) -> int:
             raise TwinInputError("twin testbench", "--answers", "expected a file outside the bank folder (the key must be kept apart)")
         scenario = load_scenario(args.scenario or "bench_base")
         t0 = time.perf_counter()
-        answers = testbench.make_bank(scenario, Path(args.bank), Path(args.answers), seed=args.seed, jobs=args.jobs,
+        answers = bank.make_bank(scenario, Path(args.bank), Path(args.answers), seed=args.seed, jobs=args.jobs,
                                       limit=args.limit)
         print(f"wrote {len(answers['cases'])} cases to {args.bank}/cases and the key to {args.answers} "
               f"in {time.perf_counter() - t0:.1f} s")
@@ -198,10 +200,11 @@ def cmd_testbench(args) -> int:
 
 
 def cmd_diagnose(args) -> int:
-    from twin import plots
-    from twin.diagnose import diagnose, report_markdown
-    from twin.outputs import staged_output, write_json
-    from twin.scenario import load_scenario
+    from twin.report import plots
+    from twin.diagnosis.verdict import diagnose
+    from twin.diagnosis.report import report_markdown
+    from twin.io.outputs import staged_output, write_json
+    from twin.io.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     result, arrays = diagnose(scenario, args.recording, validate_path=args.validate, jobs=args.jobs, drive=args.drive)
@@ -219,8 +222,8 @@ def cmd_diagnose(args) -> int:
 
 
 def cmd_benchmark(args) -> int:
-    from twin.benchmark import run_benchmark, table
-    from twin.outputs import write_json
+    from twin.diagnosis.benchmark import run_benchmark, table
+    from twin.io.outputs import write_json
 
     scored = run_benchmark(Path(args.bank), Path(args.answers), limit=args.limit, jobs=args.jobs,
                            progress=lambda s: print(s, flush=True))
@@ -231,15 +234,15 @@ def cmd_benchmark(args) -> int:
 
 
 def cmd_effects(args) -> int:
-    from twin.effects import markdown_table
-    from twin.layout import load_layout
+    from twin.effects.library import markdown_table
+    from twin.io.layouts import load_layout
 
     print(markdown_table(load_layout(args.model)))
     return 0
 
 
 def cmd_bench(args) -> int:
-    from twin.bench import bench, table
+    from twin.perf import bench, table
 
     result = bench(repeats=args.repeats, skip_diagnosis=args.skip_diagnosis, jobs=args.jobs)
     print(json.dumps(result, indent=2) if args.json else table(result))
@@ -247,7 +250,7 @@ def cmd_bench(args) -> int:
 
 
 def cmd_list(args) -> int:
-    from twin.scenario import list_scenarios, load_scenario
+    from twin.io.scenario import list_scenarios, load_scenario
 
     for path in list_scenarios():
         sc = load_scenario(path)

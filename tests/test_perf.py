@@ -1,0 +1,28 @@
+"""``twin bench`` returns its figures as positive finite numbers under the documented keys (no
+speed threshold: the figures depend on the machine)."""
+
+from __future__ import annotations
+
+import math
+
+from twin.perf import bench, table
+from twin.cli import build_parser
+
+KEYS = ("step_cost_ratio_vs_rollout", "realtime_factor", "twin_step_us", "rollout_step_us", "run_wall_s",
+        "rollout_wall_s", "twin_step_us_median", "rollout_step_us_median", "realtime_factor_median")
+
+
+def test_bench_without_diagnosis_returns_positive_finite_figures():
+    r = bench(repeats=1, skip_diagnosis=True, run_command=False)
+    for key in KEYS:
+        assert isinstance(r[key], float) and math.isfinite(r[key]) and r[key] > 0, (key, r[key])
+    assert r["diagnosis_wall_s"] is None and r["realtime_factor_run_command"] is None
+    assert r["steps"] == 60000 and r["simulated_s"] == 6.0
+    assert r["step_cost_ratio_vs_rollout"] == r["twin_step_us"] / r["rollout_step_us"]
+    text = table(r)
+    assert "step cost ratio vs rollout" in text and "skipped" in text
+
+
+def test_bench_subcommand_is_registered():
+    args = build_parser().parse_args(["bench", "--json", "--skip-diagnosis", "--repeats", "2"])
+    assert args.json and args.skip_diagnosis and args.repeats == 2 and args.func.__name__ == "cmd_bench"

@@ -1,0 +1,153 @@
+"""The scored diagnosis benchmark over a bank made by ``twin testbench --bank``.
+
+The diagnosis reads only each case's ``scenario.toml``, ``recording.csv`` and ``validation.csv``;
+the answer key is opened afterwards, only to score. Beside the diagnosis stands the
+calibration-only baseline (refit the toleranced nominal parameters with scipy, no new physics),
+whose held-out RMS is computed in the same run.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+from pathlib import Path
+
+from twin.diagnosis.verdict import diagnose
+from twin.io.scenario import load_scenario
+
+SIGNATURE_MIN = 3.0   # a case counts toward the identification target above this many noise sigma
+
+
+def _truth_label(answer: dict) -> str:
+    if answer["kind"] == "none":
+        return "none"
+    if answer["kind"] == "out_of_library":
+        return "unexplained"
+    return "+".join(sorted(e["id"] for e in answer["effects"]))
+
+
+def _verdict_ids(verdict: str) -> str:
+    if verdict in ("none", "unexplained"):
+        return verdict
+    return "+".join(sorted(v.split("[")[0] for v in verdict.split("+")))
+
+
+def _param_errors(result: dict, answer: dict) -> list[float]:
+    """Relative error of every fitted parameter of a correctly named single effect."""
+    if answer["kind"] != "single" or _verdict_ids(result["verdict"]) != _truth_label(answer):
+        return []
+    truth = answer["effects"][0]["values"]
+    fitted = result["chosen_params"]
+    out = []
+    for k, v in truth.items():
+        if k in fitted and isinstance(fitted[k], float) and k != "rotor_fraction" and v != 0:
+            out.append(abs(fitted[k] - v) / abs(v))
+    return out
+
+
+def _reduction(before: dict, after: dict) -> float:
+    """Mean over channels of the fractional RMS reduction."""
+    return statistics.mean(1 - after[c] / before[c] for c in before if before[c] > 0)
+
+
+def run_benchmark(bank_dir: Path, answers_file: Path, *, limit: int | None = None, jobs: int = 2,
+                  progress=print) -> dict:
+    from twin.errors import TwinInputError
+
+    if not (Path(bank_dir) / "cases").is_dir():
+        raise TwinInputError(str(bank_dir), "--bank", "expected a bank folder with cases/ (made by twin testbench --bank)")
+    if not Path(answers_file).is_file():
+        raise TwinInputError(str(answers_file), "--answers", "expected the bank's answer key file")
+    cases = sorted(p for p in (Path(bank_dir) / "cases").iterdir() if p.is_dir())[:limit]
+    results = {}
+    for folder in cases:
+        scenario = load_scenario(folder / "scenario.toml")
+        t0 = time.perf_counter()
+        res, _ = diagnose(scenario, folder / "recording.csv", validate_path=folder / "validation.csv", jobs=jobs)
+        res["wall_time_s"] = time.perf_counter() - t0
+        results[folder.name] = res
+        progress(f"{folder.name}: {res['verdict']} ({res['wall_time_s']:.1f} s)")
+    try:
+        answers = json.loads(Path(answers_file).read_text())["cases"]   # opened only now, to score
+    except (ValueError, KeyError, TypeError):
+        raise TwinInputError(str(answers_file), "cases", "expected the JSON answer key of twin testbench --bank") from None
+    return score(results, answers)
+
+
+def score(results: dict, answers: dict) -> dict:
+    rows = []
+    for cid, res in results.items():
+        a = answers[cid]
+        sig = max(a["signature_sigma"].values()) if a["signature_sigma"] else 0.0
+        truth = _truth_label(a)
+        got = _verdict_ids(res["verdict"])
+        val = res.get("validation", {})
+        rows.append({
+            "case": cid, "kind": a["kind"], "level": a["level"], "truth": truth,
+            "truth_detail": [f"{e['id']}{e['options'] or ''}" for e in a["effects"]] or truth,
+            "verdict": res["verdict"], "correct": got == truth, "signature_sigma": sig,
+            "param_rel_errors": _param_errors(res, a),
+            "heldout_reduction": _reduction(val["rms_before"], val["rms_after"]) if val else None,
+            "heldout_reduction_baseline": _reduction(val["rms_before"], val["rms_calibrated"]) if val else None,
+            "wall_time_s": res["wall_time_s"],
+        })
+
+    def share(sel):
+        return (sum(r["correct"] for r in sel) / len(sel)) if sel else None
+
+    singles = [r for r in rows if r["kind"] == "single"]
+    visible = [r for r in singles if r["signature_sigma"] > SIGNATURE_MIN]
+    per_effect = {}
+    for r in singles:
+        per_effect.setdefault(r["truth"], {})[r["level"]] = {"correct": r["correct"], "verdict": r["verdict"],
+                                                             "signature_sigma": r["signature_sigma"]}
+    nones = [r for r in rows if r["kind"] == "none"]
+    ool = [r for r in rows if r["kind"] == "out_of_library"]
+    pairs = [r for r in rows if r["kind"] == "pair"]
+    errs = [e for r in rows for e in r["param_rel_errors"]]
+    red = [r["heldout_reduction"] for r in rows if r["heldout_reduction"] is not None and r["kind"] != "none"]
+    red_b = [r["heldout_reduction_baseline"] for r in rows if r["heldout_reduction_baseline"] is not None
+             and r["kind"] != "none"]
+    walls = [r["wall_time_s"] for r in rows]
+    return {
+        "cases": len(rows),
+        "top1_single_visible": share(visible), "n_single_visible": len(visible),
+        "top1_single_all": share(singles), "n_single": len(singles),
+        "false_positive_rate_none": (1 - share(nones)) if nones else None, "n_none": len(nones),
+        "unexplained_rate_out_of_library": share(ool), "n_out_of_library": len(ool),
+        "pairs_correct": share(pairs), "n_pairs": len(pairs),
+        "median_param_rel_error": statistics.median(errs) if errs else None,
+        "median_heldout_rms_reduction": statistics.median(red) if red else None,
+        "median_heldout_rms_reduction_baseline": statistics.median(red_b) if red_b else None,
+        "median_wall_s": statistics.median(walls) if walls else None, "max_wall_s": max(walls) if walls else None,
+        "per_effect": per_effect, "rows": rows,
+    }
+
+
+def table(scored: dict) -> str:
+    def pct(x):
+        return "n/a" if x is None else f"{100 * x:.0f}%"
+
+    e = scored["median_param_rel_error"]
+    err = "n/a" if e is None else f"{e:.2f}"
+    lines = ["| measure | diagnosis | calibration-only baseline |", "|---|---|---|",
+             f"| top-1, single effects above {SIGNATURE_MIN:g} sigma (n={scored['n_single_visible']}) | "
+             f"{pct(scored['top1_single_visible'])} | 0% (names no physics) |",
+             f"| top-1, all single effects (n={scored['n_single']}) | {pct(scored['top1_single_all'])} | 0% |",
+             f"| false positives on no-effect cases (n={scored['n_none']}) | {pct(scored['false_positive_rate_none'])} | 0% |",
+             f"| `unexplained` on out-of-library cases (n={scored['n_out_of_library']}) | "
+             f"{pct(scored['unexplained_rate_out_of_library'])} | 0% |",
+             f"| both effects named, two-effect cases (n={scored['n_pairs']}) | {pct(scored['pairs_correct'])} | 0% |",
+             f"| median relative parameter error (correctly named singles) | {err} | - |",
+             f"| median held-out RMS reduction (cases with an effect) | {pct(scored['median_heldout_rms_reduction'])} | "
+             f"{pct(scored['median_heldout_rms_reduction_baseline'])} |",
+             f"| wall time per case, median / max | {scored['median_wall_s']:.1f} s / {scored['max_wall_s']:.1f} s | "
+             f"(included) |", "", "| effect | low | mid | high |", "|---|---|---|---|"]
+    for eff, levels in sorted(scored["per_effect"].items()):
+        cells = []
+        for lv in ("low", "mid", "high"):
+            c = levels.get(lv)
+            cells.append("-" if c is None else f"{'ok' if c['correct'] else c['verdict']} ({c['signature_sigma']:.0f} sigma)")
+        lines.append(f"| {eff} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

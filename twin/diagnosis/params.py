@@ -1,0 +1,125 @@
+"""The parameters of a candidate model: the calibration (nuisance) parameters with their priors,
+and effect instances built from fitted values."""
+
+from __future__ import annotations
+
+from twin.diagnosis.rules import NUISANCE_TOLERANCE
+from twin.diagnosis.stats import Stats
+
+import math
+from dataclasses import dataclass, replace
+from typing import Sequence
+import numpy as np
+from twin.effects.library import EFFECTS, EffectInstance, check_instance
+from twin.sim.spec import RunSpec
+
+
+# ----- parameters of a model: nuisance + effects ---------------------------------------------------
+@dataclass(frozen=True)
+class Nuisance:
+    """Calibration parameters: each scales a group of layout parameters (or the load) by
+    (1 + x), with a Gaussian prior of relative sigma on x."""
+
+    names: tuple[str, ...]                 # "load", "capacity:C_ru1", "inertia:sun", "damping:carrier"
+    groups: tuple[tuple[str, ...], ...]    # layout parameters each one scales (empty for the load)
+    sigma: tuple[float, ...]
+
+    def subset(self, keep: Sequence[int]) -> "Nuisance":
+        return Nuisance(tuple(self.names[i] for i in keep), tuple(self.groups[i] for i in keep),
+                        tuple(self.sigma[i] for i in keep))
+
+
+def nuisance_for(layout) -> Nuisance:
+    """Load, every clutch capacity, every member's inertia and the output bearing's damping, each
+    with the standard deviation of its tolerance band (uniform: tolerance / sqrt 3)."""
+    k = 1 / math.sqrt(3)
+    names, groups, sig = ["load"], [()], [NUISANCE_TOLERANCE["load"] * k]
+    for c in layout.clutches:
+        names.append(f"capacity:{c.name}")
+        groups.append((c.capacity,))
+        sig.append(NUISANCE_TOLERANCE["capacity"] * k)
+    for m in layout.members:
+        names.append(f"inertia:{m.name}")
+        groups.append(tuple(g.inertia for g in m.gears))
+        sig.append(NUISANCE_TOLERANCE["inertia"] * k)
+    out = next(m for m in layout.members if m.name == layout.output)
+    if out.damping:
+        names.append(f"damping:{out.name}")
+        groups.append((out.damping,))
+        sig.append(NUISANCE_TOLERANCE["damping"] * k)
+    return Nuisance(tuple(names), tuple(groups), tuple(sig))
+
+
+def with_nuisance(spec: RunSpec, nuis: Nuisance, x: Sequence[float]) -> RunSpec:
+    changes = {}
+    load = spec.load_torque_Nm
+    for name, group, rel in zip(nuis.names, nuis.groups, x):
+        if name == "load":
+            load = spec.load_torque_Nm * (1 + rel)
+        for p in group:
+            changes[p] = spec.params[p] * (1 + rel)
+    return replace(spec, params=spec.params.replace(**changes), load_torque_Nm=load)
+
+
+def _effect_from(eid: str, options: dict, names: Sequence[str], z: Sequence[float], fixed: dict, layout) -> EffectInstance:
+    """An effect instance from its free parameters in fitting units (log10 for log parameters)."""
+    eff = EFFECTS[eid]
+    values = dict(fixed)
+    for name, zi in zip(names, z):
+        p = eff.param(name)
+        v = 10.0 ** zi if p.log else zi
+        values[name] = float(min(max(v, p.lower), p.upper))
+    return check_instance(EffectInstance(eid, values, options), layout, "diagnosis", eid)
+
+
+# ----- fitting ------------------------------------------------------------------------------------
+@dataclass
+class Fit:
+    label: str                       # "none", an effect label, or "a+b"
+    effects: list[EffectInstance]
+    free: list[tuple[int, str]]      # (effect index, parameter name) of the fitted effect parameters
+    x_nuis: np.ndarray
+    residual: np.ndarray
+    prior: np.ndarray
+    param_std: dict
+    stats: Stats | None = None
+
+    def params_json(self) -> dict:
+        out = {}
+        for i, e in enumerate(self.effects):
+            key = e.label() if len(self.effects) > 1 else None
+            vals = {k: v for k, v in e.values.items()}
+            for (j, name) in self.free:
+                if j == i and name in self.param_std:
+                    vals[f"{name}_std"] = self.param_std[name]
+            if key:
+                out[key] = {"options": dict(e.options), **vals}
+            else:
+                out.update({"options": dict(e.options), **vals})
+        return out
+
+
+def effects_builder(variants_, free, fixed, layout):
+    """z (the free parameters in fitting units, in ``free`` order) -> the effect instances."""
+    def effects_fn(z):
+        effs = []
+        for i, (eid, opts) in enumerate(variants_):
+            zi = [z[j] for j, (ei, _) in enumerate(free) if ei == i]
+            ni = [name for ei, name in free if ei == i]
+            effs.append(_effect_from(eid, opts, ni, zi, fixed[i], layout))
+        return effs
+    return effects_fn
+
+
+def free_params(eid: str) -> list[str]:
+    """Fitted parameters of an effect (the rotor share of a compliant shaft is held at 0.5)."""
+    return [p.name for p in EFFECTS[eid].params if p.name != "rotor_fraction"]
+
+
+def screening_grid(eid: str) -> list[dict]:
+    """Screening grid of an effect's free parameters (each parameter's declared grid)."""
+    combos = [{}]
+    for name in free_params(eid):
+        p = EFFECTS[eid].param(name)
+        combos = [dict(c, **{name: float(v)}) for c in combos for v in (p.grid or (p.default,))]
+    return combos

@@ -1,0 +1,276 @@
+"""One diagnosis's search: calibration, screening of every effect variant, refits, pairs."""
+
+from __future__ import annotations
+
+from twin.diagnosis.rules import CALIBRATION_GN_STEPS
+from twin.diagnosis.evaluate import Evaluator
+from twin.diagnosis.params import Fit
+from twin.diagnosis.stats import Stats
+from twin.diagnosis.params import effects_builder
+from twin.diagnosis.params import free_params
+from twin.diagnosis.params import screening_grid
+from twin.diagnosis.stats import effective_bic
+from twin.diagnosis.experiment import experiment
+from twin.diagnosis.stats import noise_sigma
+from twin.diagnosis.params import nuisance_for
+from twin.diagnosis.stats import residuals
+
+import math
+import numpy as np
+from scipy.optimize import least_squares
+from twin.effects.library import EFFECTS, EffectInstance, check_instance, variants
+from twin.io.scenario import Scenario
+
+
+class Diagnosis:
+    """One diagnosis: holds the experiment, the noise and the fits."""
+
+    def __init__(self, scenario: Scenario, recording_path, *, jobs: int = 2, max_nfev: int = 4,
+                 drive: str = "controller"):
+        self.scenario = scenario
+        self.layout = scenario.layout
+        self.exp = experiment(scenario, recording_path, drive)
+        self.sigma = {c: noise_sigma(self.exp.recording.channels[c]) for c in self.exp.channels}
+        self.nuis = nuisance_for(self.layout)
+        self.max_nfev = max_nfev
+        self.ev = Evaluator(self.exp, self.layout, jobs=jobs)
+        self.tau: dict | None = None
+        self.J_cal: np.ndarray | None = None
+        self.x_cal: np.ndarray | None = None
+
+    def close(self):
+        self.ev.close()
+
+    # -- evaluation helpers --
+    def _tasks(self, effects_list, x_list, nuis_idx=None):
+        idx = list(range(len(self.nuis.names)) if nuis_idx is None else nuis_idx)
+        return [([e.to_json() for e in effs], idx, list(map(float, x))) for effs, x in zip(effects_list, x_list)]
+
+    def _prior(self, x, nuis_idx=None):
+        idx = list(range(len(self.nuis.names)) if nuis_idx is None else nuis_idx)
+        return np.array([xi / self.nuis.sigma[i] for xi, i in zip(x, idx)])
+
+    def _stats(self, fit: Fit) -> Stats:
+        k = len(fit.free) + len(fit.x_nuis)
+        return effective_bic(self.exp, fit.residual, fit.prior, k, self.tau)
+
+    # -- stages --
+    def nominal(self) -> tuple[dict, np.ndarray]:
+        (sim,) = self.ev.many(self._tasks([[]], [np.zeros(len(self.nuis.names))]))
+        return sim, residuals(self.exp, sim, self.sigma)
+
+    def _least_squares(self, effects_fn, z0, x0, nuis_idx, bounds_z):
+        """Joint fit of effect parameters z (fitting units) and nuisance x; parallel Jacobian."""
+        nz = len(z0)
+        names = list(nuis_idx)
+        p0 = np.concatenate([z0, x0])
+        steps = np.array([0.02] * nz + [0.002] * len(x0))
+
+        def sims_for(points):
+            effs = [effects_fn(p[:nz]) for p in points]
+            return self.ev.many(self._tasks(effs, [p[nz:] for p in points], names))
+
+        def res_of(p, sim):
+            return np.concatenate([residuals(self.exp, sim, self.sigma), self._prior(p[nz:], names)])
+
+        cache = {}
+
+        def fun(p):
+            key = tuple(np.round(p, 12))
+            if key not in cache:
+                (sim,) = sims_for([p])
+                cache[key] = res_of(p, sim)
+            return cache[key]
+
+        def jac(p):
+            f0 = fun(p)
+            points = []
+            for i in range(len(p)):
+                q = p.copy()
+                q[i] += steps[i]
+                points.append(q)
+            sims = sims_for(points)
+            J = np.empty((len(f0), len(p)))
+            for i, (q, sim) in enumerate(zip(points, sims)):
+                J[:, i] = (res_of(q, sim) - f0) / steps[i]
+            return J
+
+        lo = np.concatenate([[b[0] for b in bounds_z], [-0.5] * len(x0)])
+        hi = np.concatenate([[b[1] for b in bounds_z], [0.5] * len(x0)])
+        p0 = np.clip(p0, lo + 1e-9, hi - 1e-9)
+        sol = least_squares(fun, p0, jac=jac, bounds=(lo, hi), max_nfev=self.max_nfev, x_scale="jac")
+        return sol
+
+    def calibrate(self) -> Fit:
+        """Refit the calibration parameters alone (twice the iterations: every fit starts here).
+        Keeps the Jacobian of the residual in the calibration parameters at the solution: the
+        candidates re-adjust the calibration through it (linearly) instead of re-simulating."""
+        nfev, self.max_nfev = self.max_nfev, self.max_nfev + 2
+        try:
+            sol = self._least_squares(lambda z: [], np.zeros(0), np.zeros(len(self.nuis.names)),
+                                      list(range(len(self.nuis.names))), [])
+        finally:
+            self.max_nfev = nfev
+        n = len(self.exp.channels) * len(self.exp.recording.time_s)
+        self.J_cal = np.asarray(sol.jac)[:n]   # d(normalized residual) / d(x), at x_cal
+        x, r, prior = sol.x, sol.fun[:n], sol.fun[n:]
+        # Gauss-Newton steps through the same Jacobian, each re-simulated and kept only if better:
+        # the calibration must be converged as far as the candidates' linear re-adjustment can
+        # take it, or a candidate would gain evidence from the calibration instead of its physics
+        for _ in range(CALIBRATION_GN_STEPS):
+            self.x_cal = x
+            _, _, x_try = self._project(r, [])
+            (sim,) = self.ev.many(self._tasks([[]], [x_try]))
+            r_try = residuals(self.exp, sim, self.sigma)
+            p_try = self._prior(x_try)
+            if float(r_try @ r_try + p_try @ p_try) >= float(r @ r + prior @ prior) - 1e-6:
+                break
+            x, r, prior = x_try, r_try, p_try
+        self.x_cal = x
+        return Fit("none", [], [], x, r, prior, {})
+
+    def _taken(self, variants_) -> list[int]:
+        """Calibration parameters an effect takes over (it changes them itself, with no prior)."""
+        taken = {f"inertia:{opts['member']}" for eid, opts in variants_ if eid == "inertia_error"}
+        return [i for i, n in enumerate(self.nuis.names) if n in taken]
+
+    def _project(self, r_sim: np.ndarray, taken: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Re-adjust the calibration linearly around x_cal for a candidate's residual r_sim
+        (simulated at x_cal, taken-over parameters at 0): (residual, prior residual, x)."""
+        keep = [i for i in range(len(self.x_cal)) if i not in taken]
+        x = self.x_cal.copy()
+        x[taken] = 0.0
+        if not keep:
+            return r_sim, np.zeros(0), x
+        J = self.J_cal[:, keep]
+        sig = np.array([self.nuis.sigma[i] for i in keep])
+        A = np.vstack([J, np.diag(1 / sig)])
+        b = np.concatenate([r_sim, x[keep] / sig])
+        dx = -np.linalg.lstsq(A, b, rcond=None)[0]
+        x[keep] += dx
+        return r_sim + J @ dx, x[keep] / sig, x
+
+    def _x_for_sim(self, taken: list[int]) -> np.ndarray:
+        x = self.x_cal.copy()
+        x[taken] = 0.0
+        return x
+
+    def fit_candidate(self, variants_: list[tuple[str, dict]], start: list[dict]) -> Fit:
+        """Fit one or more effects (each (id, options), started at ``start`` values), with the
+        calibration re-adjusted through its Jacobian at every evaluation."""
+        free = [(i, name) for i, (eid, _) in enumerate(variants_) for name in free_params(eid)]
+        fixed = [{p.name: start[i].get(p.name, p.default) for p in EFFECTS[eid].params if p.name not in free_params(eid)}
+                 for i, (eid, _) in enumerate(variants_)]
+        z0, lo, hi = [], [], []
+        for i, name in free:
+            p = EFFECTS[variants_[i][0]].param(name)
+            v = max(start[i].get(name, p.default), p.lower if p.lower > 0 or not p.log else 1e-12)
+            z0.append(math.log10(v) if p.log else v)
+            lo.append(math.log10(p.lower) if p.log else p.lower)
+            hi.append(math.log10(p.upper) if p.log else p.upper)
+        taken = self._taken(variants_)
+        x_sim = self._x_for_sim(taken)
+        steps = np.array([0.02 if EFFECTS[variants_[i][0]].param(nm).log else
+                          0.01 * (EFFECTS[variants_[i][0]].param(nm).upper - EFFECTS[variants_[i][0]].param(nm).lower)
+                          for i, nm in free])
+
+        effects_fn = effects_builder(variants_, free, fixed, self.layout)
+
+        cache = {}
+
+        def evaluate(points):
+            todo = [p for p in points if tuple(np.round(p, 12)) not in cache]
+            sims = self.ev.many(self._tasks([effects_fn(p) for p in todo], [x_sim] * len(todo)))
+            for p, sim in zip(todo, sims):
+                r, prior, _ = self._project(residuals(self.exp, sim, self.sigma), taken)
+                cache[tuple(np.round(p, 12))] = np.concatenate([r, prior])
+            return [cache[tuple(np.round(p, 12))] for p in points]
+
+        def fun(z):
+            return evaluate([z])[0]
+
+        def jac(z):
+            f0 = fun(z)
+            pts = []
+            for i in range(len(z)):
+                q = z.copy()
+                q[i] = q[i] + steps[i] if q[i] + steps[i] <= hi[i] else q[i] - steps[i]
+                pts.append(q)
+            cols = evaluate(pts)
+            return np.column_stack([(c - f0) / (q[i] - z[i]) for i, (q, c) in enumerate(zip(pts, cols))])
+
+        z0 = np.clip(np.array(z0, dtype=float), np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+        sol = least_squares(fun, z0, jac=jac, bounds=(lo, hi), max_nfev=self.max_nfev, x_scale="jac")
+        effects = effects_fn(sol.x)
+        n = len(self.exp.channels) * len(self.exp.recording.time_s)
+        (sim,) = self.ev.many(self._tasks([effects], [x_sim]))
+        r, prior, x = self._project(residuals(self.exp, sim, self.sigma), taken)
+        # parameter uncertainty: Gauss-Newton covariance, inflated by the autocorrelation time
+        std = {}
+        try:
+            J = np.asarray(sol.jac)[:n]
+            cov = np.linalg.pinv(J.T @ J) * max(self.tau.values())
+            for j, (i, name) in enumerate(free):
+                p = EFFECTS[variants_[i][0]].param(name)
+                sd = math.sqrt(max(cov[j, j], 0.0))
+                std[name] = float(effects[i].values[name] * math.log(10) * sd) if p.log else float(sd)
+        except (np.linalg.LinAlgError, ValueError):
+            pass
+        return Fit("+".join(e.label() for e in effects), effects, free, x, r, prior, std)
+
+    def screen(self) -> list[tuple[float, str, dict, dict]]:
+        """Every effect variant on its grid, calibration re-adjusted linearly: (chi2, id, options, values)."""
+        jobs = []
+        for eid, eff in EFFECTS.items():
+            for opts in variants(eff, self.layout):
+                taken = self._taken([(eid, opts)])
+                grid = screening_grid(eid)
+                if eid == "inertia_error":   # start where the calibration put that member's inertia
+                    grid = grid + [{"factor": float(np.clip(1 + self.x_cal[taken[0]], 0.5, 2.0))}]
+                for vals in grid:
+                    inst = check_instance(EffectInstance(eid, vals, opts), self.layout, "diagnosis", eid)
+                    jobs.append((eid, opts, vals, inst, taken))
+        sims = self.ev.many(self._tasks([[j[3]] for j in jobs], [self._x_for_sim(j[4]) for j in jobs]))
+        out = []
+        for (eid, opts, vals, _, taken), sim in zip(jobs, sims):
+            r, prior, _ = self._project(residuals(self.exp, sim, self.sigma), taken)
+            out.append((float(r @ r + prior @ prior), eid, opts, vals))
+        return out
+
+    def polish(self, fit: Fit) -> Fit:
+        """Refit a candidate jointly with the whole calibration, re-simulated (not linearized):
+        a strong effect distorts the calibration it was screened against."""
+        variants_ = [(e.id, dict(e.options)) for e in fit.effects]
+        free = fit.free
+        z0, bounds = [], []
+        for i, name in free:
+            p = EFFECTS[variants_[i][0]].param(name)
+            v = max(fit.effects[i].values[name], p.lower if p.log else -np.inf)
+            z0.append(math.log10(max(v, 1e-12)) if p.log else v)
+            bounds.append((math.log10(p.lower), math.log10(p.upper)) if p.log else (p.lower, p.upper))
+        fixed = [{k: v for k, v in e.values.items() if k not in free_params(e.id)} for e in fit.effects]
+        taken = self._taken(variants_)
+        idx = [i for i in range(len(self.nuis.names)) if i not in taken]
+
+        effects_fn = effects_builder(variants_, free, fixed, self.layout)
+
+        sol = self._least_squares(effects_fn, np.array(z0, dtype=float), fit.x_nuis[idx], idx, bounds)
+        n = len(self.exp.channels) * len(self.exp.recording.time_s)
+        nz = len(z0)
+        x = np.zeros(len(self.nuis.names))
+        x[idx] = sol.x[nz:]
+        new = Fit(fit.label, effects_fn(sol.x[:nz]), free, x, sol.fun[:n], sol.fun[n:], dict(fit.param_std))
+        old_cost = float(fit.residual @ fit.residual + fit.prior @ fit.prior)
+        return new if float(new.residual @ new.residual + new.prior @ new.prior) < old_cost else fit
+
+    def drop_one(self, fit: Fit) -> list[float]:
+        """Chi-square of a multi-effect fit with each effect removed in turn (others unchanged)."""
+        out = []
+        for k in range(len(fit.effects)):
+            rest = [e for j, e in enumerate(fit.effects) if j != k]
+            variants_ = [(e.id, dict(e.options)) for e in rest]
+            taken = self._taken(variants_)
+            (sim,) = self.ev.many(self._tasks([rest], [self._x_for_sim(taken)]))
+            r, prior, _ = self._project(residuals(self.exp, sim, self.sigma), taken)
+            out.append(float(r @ r + prior @ prior))
+        return out

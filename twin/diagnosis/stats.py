@@ -1,0 +1,107 @@
+"""Residuals and their statistics: noise from the data, autocorrelation by batch means, the
+effective-sample BIC, and the windows where the residual exceeds the noise."""
+
+from __future__ import annotations
+
+from twin.diagnosis.rules import BATCH_SIZES
+from twin.diagnosis.experiment import Experiment
+from twin.diagnosis.rules import LOCATE_SIGMA
+from twin.diagnosis.rules import LOCATE_WINDOW_S
+from twin.diagnosis.rules import MERGE_GAP_S
+
+import math
+from dataclasses import dataclass
+import numpy as np
+
+
+def noise_sigma(y: np.ndarray) -> float:
+    """White-noise sigma from first differences: MAD / 0.6745 / sqrt(2)."""
+    d = np.diff(y)
+    return float(np.median(np.abs(d - np.median(d))) / 0.6745 / math.sqrt(2)) or float(np.std(d) / math.sqrt(2))
+
+
+# ----- residuals and statistics -------------------------------------------------------------------
+def residuals(exp: Experiment, sim: dict | None, sigma: dict) -> np.ndarray:
+    """Normalized residuals of every channel, concatenated (huge where the run faulted)."""
+    if sim is None:
+        return np.full(len(exp.channels) * len(exp.recording.time_s), 1e3)
+    return np.concatenate([(exp.recording.channels[c] - sim[c]) / sigma[c] for c in exp.channels])
+
+
+def autocorrelation_time(r: np.ndarray) -> float:
+    """Integrated autocorrelation time by batch means: B var(mean of B samples) / var(r), the
+    largest over batch sizes of 10 to 200 samples (at least 1).
+
+    Batch means see the slow structure of a misfit, and are not fooled by the negative lag-one
+    correlation of an encoder speed (the difference of two quantized angles), which stops a
+    summed autocorrelation at its first lag."""
+    r = np.asarray(r, dtype=float)
+    var = float(np.var(r))
+    if var <= 0:
+        return 1.0
+    tau = 1.0
+    for b in BATCH_SIZES:
+        m = len(r) // b
+        if m < 10:
+            break
+        means = r[:m * b].reshape(m, b).mean(axis=1)
+        tau = max(tau, b * float(np.var(means)) / var)
+    return tau
+
+
+@dataclass(frozen=True)
+class Stats:
+    chi2: float          # sum of squared normalized residuals (plus priors)
+    tau: dict            # channel -> autocorrelation time used
+    n_eff: float
+    k: int
+    bic_eff: float
+
+
+def effective_bic(exp: Experiment, r: np.ndarray, prior: np.ndarray, k: int, tau: dict) -> Stats:
+    n = len(exp.recording.time_s)
+    chi2_eff = 0.0
+    n_eff = 0.0
+    for i, c in enumerate(exp.channels):
+        rc = r[i * n:(i + 1) * n]
+        chi2_eff += float(rc @ rc) / tau[c]
+        n_eff += n / tau[c]
+    chi2_eff += float(prior @ prior)
+    return Stats(float(r @ r + prior @ prior), tau, n_eff, k, chi2_eff + k * math.log(n_eff))
+
+
+def channel_tau(exp: Experiment, r: np.ndarray) -> dict:
+    n = len(exp.recording.time_s)
+    return {c: autocorrelation_time(r[i * n:(i + 1) * n]) for i, c in enumerate(exp.channels)}
+
+
+def locate(exp: Experiment, r: np.ndarray, *, sigma_threshold: float = LOCATE_SIGMA) -> list[dict]:
+    """Windows where the smoothed residual exceeds what white noise explains."""
+    n = len(exp.recording.time_s)
+    rate = exp.recording.meta.sample_rate_hz
+    w = max(1, int(round(LOCATE_WINDOW_S * rate)))
+    t = exp.recording.time_s
+    out = []
+    for i, c in enumerate(exp.channels):
+        rc = r[i * n:(i + 1) * n]
+        z = np.convolve(rc, np.ones(w) / w, mode="same") * math.sqrt(w)   # sigma of smoothed white noise = 1
+        flagged = np.flatnonzero(np.abs(z) > sigma_threshold)
+        if not flagged.size:
+            continue
+        gap = int(MERGE_GAP_S * rate)
+        starts = [flagged[0]]
+        ends = []
+        for a, b in zip(flagged[:-1], flagged[1:]):
+            if b - a > gap:
+                ends.append(a)
+                starts.append(b)
+        ends.append(flagged[-1])
+        for s, e in zip(starts, ends):
+            seg = rc[s:e + 1]
+            spec = np.abs(np.fft.rfft(seg - seg.mean()))
+            freqs = np.fft.rfftfreq(len(seg), 1 / rate)
+            f_peak = float(freqs[1 + np.argmax(spec[1:])]) if len(seg) > 8 else 0.0
+            out.append({"channel": c, "t_start_s": float(t[s]), "t_end_s": float(t[e]),
+                        "peak_sigma": float(np.max(np.abs(z[s:e + 1]))),
+                        "mean_residual": float(np.mean(seg)), "dominant_frequency_hz": f_peak})
+    return sorted(out, key=lambda m: -m["peak_sigma"])

@@ -1,0 +1,111 @@
+"""Layout files: ``models/<name>/layout.toml`` read and checked into a :class:`~twin.model.layout.Layout`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import MappingProxyType
+
+from twin.errors import TwinInputError, near_miss
+from twin.io.config import read_toml, require
+from twin.model.layout import (CLUTCH_KINDS, Clutch, ControllerDefaults, Gear, Layout, Member, Parameter,
+                               PlanetarySet, check_params)
+
+MODELS_DIR = Path(__file__).resolve().parent.parent.parent / "models"
+
+
+def list_models() -> list[str]:
+    """The shipped models: every folder of ``models/`` with a ``layout.toml``."""
+    return sorted(p.parent.name for p in MODELS_DIR.glob("*/layout.toml"))
+
+
+def load_layout(name_or_path: str | Path) -> Layout:
+    """Load ``models/<name>/layout.toml`` (or a path to a layout file) and check it."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = MODELS_DIR / str(name_or_path) / "layout.toml"
+    where = str(path)
+    raw = read_toml(path, "layout file", "models/<name>/layout.toml")
+
+    parameters = {}
+    for pname, entry in require(raw, "parameters", where, dict, "a [parameters] table").items():
+        f = f"parameters.{pname}"
+        value = require(entry, "value", where, (int, float), f"a number for {f}")
+        unit = require(entry, "unit", where, str, f"a unit string for {f}")
+        source = require(entry, "source", where, str, f"a source for {f}")
+        parameters[pname] = Parameter(pname, float(value), unit, source)
+
+    def param_ref(table, key, ctx):
+        ref = require(table, key, where, str, f"a parameter name in {ctx}")
+        if ref not in parameters:
+            raise TwinInputError(where, f"{ctx}.{key}", f"unknown parameter '{ref}'{near_miss(ref, parameters)}")
+        return ref
+
+    members = []
+    for mname, entry in require(raw, "members", where, dict, "a [members] table").items():
+        gears = tuple(
+            Gear(require(g, "name", where, str, "a gear name"), param_ref(g, "inertia", f"members.{mname}"),
+                 param_ref(g, "radius", f"members.{mname}"))
+            for g in require(entry, "gears", where, list, f"a list of gears for members.{mname}")
+        )
+        damping = param_ref(entry, "damping", f"members.{mname}") if "damping" in entry else None
+        members.append(Member(mname, gears, damping))
+    member_names = {m.name for m in members}
+
+    def member_ref(table, key, ctx):
+        ref = require(table, key, where, str, f"a member name in {ctx}")
+        if ref not in member_names:
+            raise TwinInputError(where, f"{ctx}.{key}", f"unknown member '{ref}'{near_miss(ref, member_names)}")
+        return ref
+
+    pgs = []
+    for i, entry in enumerate(raw.get("pgs", [])):
+        ctx = f"pgs[{i}]"
+        pgs.append(PlanetarySet(
+            name=require(entry, "name", where, str, "a name"),
+            sun=member_ref(entry, "sun", ctx), carrier=member_ref(entry, "carrier", ctx),
+            ring=member_ref(entry, "ring", ctx), planet=require(entry, "planet", where, str, "a planet name"),
+            **{k: param_ref(entry, k, ctx) for k in ("r_s", "r_p", "r_r", "I_p", "m_p")},
+            r_c=str(entry.get("r_c", f"r_c_{entry.get('name')}")),
+        ))
+    if "n_planets" not in parameters and pgs:
+        raise TwinInputError(where, "parameters.n_planets", "missing; expected the planet count per set")
+
+    clutches = []
+    for cname, entry in raw.get("clutches", {}).items():
+        ctx = f"clutches.{cname}"
+        kind = require(entry, "kind", where, str, f"one of {CLUTCH_KINDS}")
+        if kind not in CLUTCH_KINDS:
+            raise TwinInputError(where, f"{ctx}.kind", f"expected one of {CLUTCH_KINDS}, got '{kind}'")
+        other = member_ref(entry, "other", ctx) if kind == "coupling" else None
+        clutches.append(Clutch(cname, kind, member_ref(entry, "member", ctx), param_ref(entry, "capacity", ctx), other))
+    clutch_names = {c.name for c in clutches}
+
+    gears = {}
+    for gname, entry in require(raw, "gears", where, dict, "a [gears] table").items():
+        closed = tuple(require(entry, "closed", where, list, f"a list of clutches for gears.{gname}"))
+        for c in closed:
+            if c not in clutch_names:
+                raise TwinInputError(where, f"gears.{gname}.closed", f"unknown clutch '{c}'{near_miss(c, clutch_names)}")
+        gears[gname] = closed
+
+    ctl = require(raw, "controller", where, dict, "a [controller] table")
+    controller = ControllerDefaults(
+        kp=float(require(ctl, "kp", where, (int, float), "a number")),
+        ki=float(require(ctl, "ki", where, (int, float), "a number")),
+        kd=float(require(ctl, "kd", where, (int, float), "a number")),
+        torque_limit_Nm=float(require(ctl, "torque_limit_Nm", where, (int, float), "a number")),
+        source=str(ctl.get("source", "")),
+    )
+
+    layout = Layout(
+        name=require(raw, "name", where, str, "a name"),
+        description=str(raw.get("description", "")),
+        input=member_ref(raw, "input", "layout"), output=member_ref(raw, "output", "layout"),
+        members=tuple(members), pgs=tuple(pgs), clutches=tuple(clutches),
+        gears=MappingProxyType(gears), parameters=MappingProxyType(parameters),
+        controller=controller, path=path,
+    )
+    check_params(layout, layout.nominal(), where)
+    return layout
+
+

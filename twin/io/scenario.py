@@ -1,0 +1,221 @@
+"""Scenario files (TOML, read with :mod:`tomllib`): what to run, with every input checked.
+
+A scenario names a model (``models/<name>/layout.toml``) and may override any of its parameters
+under ``[params]``; the run, the controller, the load, the clutch model, the shifts and the
+comparison window have their own tables. See the README for the full format. Every error names
+the file, the field and what was expected, with a near miss suggested for unknown keys.
+"""
+
+from __future__ import annotations
+
+from twin.io.config import NUMBER
+from twin.io.config import check_keys
+from twin.io.config import read_toml
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping
+
+from twin.errors import TwinInputError, near_miss
+from twin.model.layout import Layout, resolve_params
+from twin.io.layouts import load_layout
+from twin.model.mjcf import Numerics
+from twin.sim.spec import CLUTCH_MODELS, STARTS, Controller, RunSpec, ShiftCommand
+from twin.units import rad_s_from_rpm
+
+if TYPE_CHECKING:
+    from twin.io.paper_table import PaperOptions
+
+SCENARIOS_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
+
+# A lock needs about 20 of its time constants to settle to 1e-6 of a jump (critically damped:
+# (1 + x) e^-x < 1e-6 at x = 17); the comparison window must hold that many.
+SETTLE_TIMECONSTS = 20.0
+MAX_TIMESTEP_S = 1e-3   # the PI loop's fastest closed-loop pole (~40 rad/s) needs far less; this
+                        # bound keeps the lock and mesh time constants (multiples of dt) short
+
+MAX_STEPS = 10_000_000   # 1000 s at 0.1 ms; the run keeps every step's velocities and forces
+BYTES_PER_STEP = 400
+
+# The schema: table -> key -> (type, description of what is expected)
+_SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
+    "": {"name": (str, "a scenario name"), "description": (str, "a description"),
+         "model": (str, "a model name under models/")},
+    "run": {"duration_s": (NUMBER, "a duration in s > 0"), "timestep_s": (NUMBER, "a timestep in s > 0"),
+            "initial_gear": (str, "a gear of the model"), "start": (str, f"one of {STARTS}"),
+            "output_rate_hz": (NUMBER, "a trace sample rate in Hz > 0"),
+            "preroll_s": (NUMBER, "a settling time in s >= 0 simulated before t = 0")},
+    "controller": {"set_speed_rpm": (NUMBER, "the input set speed in rpm"), "kp": (NUMBER, "a gain in N m s/rad"),
+                   "ki": (NUMBER, "a gain in N m/rad"), "kd": (NUMBER, "0 (the controller is PI)"),
+                   "torque_limit_Nm": (NUMBER, "a torque limit in N m > 0")},
+    "load": {"torque_Nm": (NUMBER, "the load torque in N m (positive brakes the output)")},
+    "clutch": {"model": (str, f"one of {CLUTCH_MODELS}")},
+    "comparison": {"settle_window_s": (NUMBER, "a window in s > 0")},
+    "shifts": {"t_s": (NUMBER, "a shift time in s"), "to": (str, "a gear of the model")},
+}
+_TABLES = {"run", "controller", "load", "clutch", "comparison", "params", "shifts", "effects", "paper"}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    path: Path
+    name: str
+    description: str
+    layout: Layout
+    spec: RunSpec
+    output_rate_hz: float
+    overrides: Mapping[str, float]
+    effects: tuple = ()          # EffectInstance, already applied to spec (output-only ones to measure)
+    paper: "PaperOptions | None" = None   # the [paper] table (twin.paper): the paper's two-phase method
+
+
+def resolve_scenario_path(name_or_path: str | Path) -> Path:
+    path = Path(name_or_path)
+    if not path.exists() and not path.suffix and (SCENARIOS_DIR / f"{name_or_path}.toml").exists():
+        path = SCENARIOS_DIR / f"{name_or_path}.toml"
+    return path
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    path = resolve_scenario_path(name_or_path)
+    where = str(path)
+    raw = read_toml(path, "scenario file", "a .toml path or a name in scenarios/")
+    return parse_scenario(raw, where, path)
+
+
+def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None) -> Scenario:
+    top = {k: v for k, v in raw.items() if k not in _TABLES}
+    for key in top:
+        if key not in _SCHEMA[""]:
+            known = list(_SCHEMA[""]) + sorted(_TABLES)
+            raise TwinInputError(where, key, f"unknown key or table{near_miss(key, known)}; expected one of {', '.join(known)}")
+    check_keys(top, _SCHEMA[""], where, "")
+    tables = {}
+    for t in _TABLES - {"shifts", "params", "effects", "paper"}:
+        value = raw.get(t, {})
+        if not isinstance(value, dict):
+            raise TwinInputError(where, t, f"expected a [{t}] table, got {value!r}")
+        check_keys(value, _SCHEMA[t], where, f"{t}.")
+        tables[t] = value
+    params_raw = raw.get("params", {})
+    if not isinstance(params_raw, dict):
+        raise TwinInputError(where, "params", f"expected a [params] table, got {params_raw!r}")
+    shifts_raw = raw.get("shifts", [])
+    if not isinstance(shifts_raw, list) or not all(isinstance(s, dict) for s in shifts_raw):
+        raise TwinInputError(where, "shifts", "expected an array of [[shifts]] tables")
+    for i, s in enumerate(shifts_raw):
+        check_keys(s, _SCHEMA["shifts"], where, f"shifts[{i}].")
+        for key in ("t_s", "to"):
+            if key not in s:
+                raise TwinInputError(where, f"shifts[{i}].{key}", f"missing; expected {_SCHEMA['shifts'][key][1]}")
+
+    model_name = top.get("model")
+    if model_name is None:
+        raise TwinInputError(where, "model", "missing; expected a model name under models/ (e.g. 'underdrive')")
+    layout = load_layout(model_name)
+    params = resolve_params(layout, params_raw, where)
+
+    run_t, ctl_t = tables["run"], tables["controller"]
+    duration = float(run_t.get("duration_s", 6.0))
+    h = float(run_t.get("timestep_s", 1e-4))
+    rate = float(run_t.get("output_rate_hz", 1000.0))
+    if not duration > 0:
+        raise TwinInputError(where, "run.duration_s", f"expected a duration in s > 0, got {duration}")
+    if not 0 < h <= MAX_TIMESTEP_S:
+        raise TwinInputError(where, "run.timestep_s", f"expected 0 < timestep <= {MAX_TIMESTEP_S} s, got {h}")
+    if not 0 < rate <= 1.0 / h:
+        raise TwinInputError(where, "run.output_rate_hz", f"expected 0 < rate <= 1/timestep = {1 / h:g} Hz, got {rate}")
+    gear = run_t.get("initial_gear", next(iter(layout.gears)))
+    if gear not in layout.gears:
+        raise TwinInputError(where, "run.initial_gear", f"unknown gear '{gear}'{near_miss(gear, layout.gears)}; "
+                             f"expected one of {', '.join(layout.gears)}")
+    start = run_t.get("start", "steady")
+    if start not in STARTS:
+        raise TwinInputError(where, "run.start", f"expected one of {STARTS}, got '{start}'")
+
+    defaults = layout.controller
+    kd = float(ctl_t.get("kd", defaults.kd))
+    if kd != 0:
+        raise TwinInputError(where, "controller.kd", f"expected 0: the twin's controller is PI (Table 3's D is "
+                             f"destabilizing, see README), got {kd}")
+    controller = Controller(
+        kp=float(ctl_t.get("kp", defaults.kp)), ki=float(ctl_t.get("ki", defaults.ki)), kd=kd,
+        torque_limit_Nm=float(ctl_t.get("torque_limit_Nm", defaults.torque_limit_Nm)),
+        set_speed_rad_s=rad_s_from_rpm(float(ctl_t.get("set_speed_rpm", 269.0))))
+    if not controller.torque_limit_Nm > 0:
+        raise TwinInputError(where, "controller.torque_limit_Nm", f"expected a torque limit > 0, got {controller.torque_limit_Nm}")
+    if controller.kp < 0 or controller.ki < 0:
+        raise TwinInputError(where, "controller.kp" if controller.kp < 0 else "controller.ki", "expected a gain >= 0")
+    if start == "steady" and controller.ki == 0:
+        raise TwinInputError(where, "controller.ki", "expected ki > 0 with run.start = 'steady' (the integrator holds the torque)")
+
+    clutch_model = tables["clutch"].get("model", "ideal")
+    if clutch_model not in CLUTCH_MODELS:
+        raise TwinInputError(where, "clutch.model", f"expected one of {CLUTCH_MODELS}, got '{clutch_model}'")
+
+    numerics = Numerics(timestep_s=h)
+    window = float(tables["comparison"].get("settle_window_s", 0.01))
+    lock_tc = numerics.lock_timeconst_steps * h
+    if not window > 0:
+        raise TwinInputError(where, "comparison.settle_window_s", f"expected a window in s > 0, got {window}")
+    if window < SETTLE_TIMECONSTS * lock_tc:
+        raise TwinInputError(
+            where, "run.timestep_s",
+            f"timestep {h:g} s too large for the clutch locks to settle within comparison.settle_window_s = "
+            f"{window:g} s (needs timestep <= {window / (SETTLE_TIMECONSTS * numerics.lock_timeconst_steps):g} s)")
+
+    preroll = float(run_t.get("preroll_s", 0.0))
+    if preroll < 0:
+        raise TwinInputError(where, "run.preroll_s", f"expected a settling time >= 0 s, got {preroll}")
+    steps = (duration + preroll) / h
+    if steps > MAX_STEPS:
+        raise TwinInputError(where, "run.duration_s", f"expected at most {MAX_STEPS:.0e} steps of run.timestep_s "
+                             f"(each step keeps about {BYTES_PER_STEP} bytes of history), got {steps:.3g}")
+
+    shifts = []
+    current = gear
+    last_t = 0.0
+    for i, s in enumerate(sorted(shifts_raw, key=lambda s: s["t_s"])):
+        t_s, to = float(s["t_s"]), s["to"]
+        field_name = f"shifts[{shifts_raw.index(s)}]"
+        if to not in layout.gears:
+            raise TwinInputError(where, f"{field_name}.to", f"unknown gear '{to}'{near_miss(to, layout.gears)}; "
+                                 f"expected one of {', '.join(layout.gears)}")
+        if to == current:
+            raise TwinInputError(where, f"{field_name}.to", f"shift to '{to}', the gear already engaged at "
+                                 f"t = {t_s:g} s; expected another gear")
+        if not 0 < t_s < duration - window:
+            raise TwinInputError(where, f"{field_name}.t_s", f"expected a time inside the run, 0 < t_s < "
+                                 f"duration_s - settle_window_s = {duration - window:g} s, got {t_s:g}")
+        if shifts and t_s - last_t < window:
+            raise TwinInputError(where, f"{field_name}.t_s", f"expected shifts at least settle_window_s = {window:g} s "
+                                 f"apart, got {t_s - last_t:g} s after the previous one")
+        shifts.append(ShiftCommand(t_s, to))
+        current, last_t = to, t_s
+
+    spec = RunSpec(layout=layout, params=params, duration_s=duration, timestep_s=h, initial_gear=gear,
+                   controller=controller, load_torque_Nm=float(tables["load"].get("torque_Nm", 2.26)),
+                   clutch_model=clutch_model, start=start, shifts=tuple(shifts), settle_window_s=window,
+                   numerics=numerics, preroll_s=preroll)
+    effects = ()
+    if "effects" in raw:
+        from twin.effects.library import apply_effects, parse_effects_table
+        effects = parse_effects_table(raw["effects"], layout, where)
+        spec = apply_effects(spec, effects)
+    if start == "steady":
+        from twin.model.reduced import build_reduced
+        dof = build_reduced(layout, params).complement(build_reduced(layout, params).topology(gear)).shape[1]
+        if dof != 1:
+            raise TwinInputError(where, "run.start", f"'steady' needs an initial gear with one degree of freedom; "
+                                 f"'{gear}' has {dof}; expected start = 'rest'")
+    paper = None
+    if "paper" in raw:
+        from twin.io.paper_table import parse_paper_options
+        paper = parse_paper_options(raw["paper"], where, spec)
+    return Scenario(path=path or Path(where), name=str(top.get("name", Path(where).stem)),
+                    description=str(top.get("description", "")), layout=layout, spec=spec,
+                    output_rate_hz=rate, overrides=dict(params_raw), effects=effects, paper=paper)
+
+
+def list_scenarios() -> list[Path]:
+    return sorted(SCENARIOS_DIR.glob("*.toml"))

@@ -1,0 +1,298 @@
+"""Generate the MJCF model of a layout, with every coupling derived in a comment above it.
+
+The generated text is what ``models/<name>/<name>.xml`` holds (``python -m twin model NAME
+--write`` rewrites it); the twin compiles the same generator's output with the scenario's
+parameters, so the file and the simulation cannot drift apart.
+
+Coordinates: every member (sun shaft, carrier, ring) is a body on a hinge about the common z
+axis, its joint angle absolute. Each planet is a body on the carrier at radius r_s + r_p with a
+hinge of its own, so its joint angle is its spin *relative to the carrier*; MuJoCo then adds the
+planet's orbit mass and spin inertia to the carrier by itself. Relative to the carrier each mesh
+is a fixed-axis gear pair (pitch-line speeds equal):
+
+    sun-planet (external):  r_s (w_sun  - w_carrier) + r_p w_planet = 0
+    ring-planet (internal): r_r (w_ring - w_carrier) - r_p w_planet = 0
+
+Each is a fixed tendon (length = sum of coef * joint angle) held at zero by a tendon equality.
+Adding the two rows eliminates the planet and gives the Willis relation, paper Eq. (12):
+r_s w_sun + r_r w_ring = (r_s + r_r) w_carrier. The absolute planet speed w_carrier + w_planet
+then satisfies paper Eq. (13) with r_c = r_s + r_p.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from twin.model.layout import Layout, Params
+
+# Axial spacing of the planetary sets in the picture; it has no effect on the dynamics (all
+# hinges are about z and gravity is off).
+_SET_SPACING_M = 0.05
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Numerical settings of the compiled model.
+
+    Constraint time constants are multiples of the timestep (MuJoCo needs timeconst >= 2 dt to
+    stay stable); a gear mesh is made stiffer than a clutch lock so that a lock engaging does not
+    visibly stretch the meshes.
+    """
+
+    timestep_s: float = 1e-4
+    mesh_timeconst_steps: float = 2.0
+    lock_timeconst_steps: float = 5.0
+    solver_iterations: int = 50
+    solver_tolerance: float = 1e-12
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """PI gains of the drive motor (the set speed is the actuators' control input, rad/s)."""
+
+    kp: float
+    ki: float
+    torque_limit_Nm: float
+
+
+DRIVE_ROTOR = "drive_rotor"   # body/joint of the drive motor's rotor when the input shaft is compliant
+LOAD_ROTOR = "load_rotor"     # likewise for the load motor on the output
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """A shaft between a motor's rotor and a member (``side`` 'input' or 'output'): the motor, its
+    torque and its encoder sit on the rotor. ``stiffness`` > 0 makes it a torsion spring (with a
+    free play of ``dead_band`` rad around zero twist); ``stiffness`` = 0 with ``dead_band`` > 0
+    makes it a rigid coupling with that much backlash (a tendon limit)."""
+
+    side: str
+    rotor_inertia: float   # kg m^2
+    stiffness: float = 0.0   # N m/rad
+    damping: float = 0.0     # N m s/rad
+    dead_band: float = 0.0   # rad, total
+
+    def __post_init__(self):
+        if self.side not in ("input", "output"):
+            raise ValueError(f"side: expected 'input' or 'output', got {self.side!r}")
+        if not self.rotor_inertia > 0:
+            raise ValueError("rotor_inertia: expected > 0")
+        if self.stiffness <= 0 and self.dead_band <= 0:
+            raise ValueError("a coupling needs stiffness > 0 or dead_band > 0")
+
+
+@dataclass(frozen=True)
+class ModelMods:
+    """Changes to the nominal model that MuJoCo expresses directly (the effect library's)."""
+
+    extra_damping: tuple[tuple[str, float], ...] = ()   # (member, N m s/rad) added to its bearing
+    frictionloss: tuple[tuple[str, float], ...] = ()    # (member, N m) Coulomb bearing friction
+    slip_damping: float = 0.0                            # N m s/rad of every clutch while it slips/opens
+    couplings: tuple[Coupling, ...] = ()
+    load_viscous: float = 0.0                            # N m s/rad: load torque grows with output speed
+    clutch_ramp_s: float = 0.0                           # first-order rise time of clutch capacity
+
+    def coupling(self, side: str) -> Coupling | None:
+        return next((c for c in self.couplings if c.side == side), None)
+
+
+def drive_joint(layout: Layout, mods: ModelMods) -> str:
+    return DRIVE_ROTOR if mods.coupling("input") else layout.input
+
+
+def load_joint(layout: Layout, mods: ModelMods) -> str:
+    return LOAD_ROTOR if mods.coupling("output") else layout.output
+
+
+def _f(x: float) -> str:
+    return f"{x:.10g}"
+
+
+def _disk_inertia(izz: float, radius: float) -> tuple[float, float]:
+    """(mass, transverse inertia) of a solid disk of thickness radius/2 with axial inertia izz.
+
+    Only the axial inertia matters for hinges about z; the others are needed by MuJoCo."""
+    mass = 2.0 * izz / radius**2
+    ixx = izz / 2.0 + mass * (radius / 2.0) ** 2 / 12.0
+    return mass, ixx
+
+
+def planet_joints(layout: Layout, params: Params) -> list[str]:
+    return [p for s in layout.pgs for p in s.planet_names(params.n_planets())]
+
+
+def build_xml(layout: Layout, params: Params, *, gains: ControllerGains, numerics: Numerics = Numerics(),
+              active_clutches: tuple[str, ...] = (), mods: ModelMods = ModelMods()) -> str:
+    """The MJCF text of ``layout`` with ``params``; ``active_clutches`` start locked."""
+    h = numerics.timestep_s
+    extra_damping = dict(mods.extra_damping)
+    frictionloss = dict(mods.frictionloss)
+    drive, load = drive_joint(layout, mods), load_joint(layout, mods)
+    limit = f' actuatorfrcrange="{_f(-gains.torque_limit_Nm)} {_f(gains.torque_limit_Nm)}"'
+    n = params.n_planets()
+    mesh_tc = numerics.mesh_timeconst_steps * h
+    lock_tc = numerics.lock_timeconst_steps * h
+    set_z = {s.name: i * _SET_SPACING_M for i, s in enumerate(layout.pgs)}
+    pgs_of_ring = {s.ring: s for s in layout.pgs}
+    out: list[str] = []
+    w = out.append
+
+    w(f'<mujoco model="{layout.name}">')
+    w(f"  <!-- {layout.description}.")
+    w(f"       Generated from layout.toml by `python -m twin model {layout.name} --write`; do not edit by hand.")
+    w("       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.2 (tested on 4.0). -->")
+    w('  <compiler angle="radian" autolimits="true"/>')
+    w("  <!-- Gravity is off: every hinge is about z, so it would do nothing but load the solver.")
+    w("       Euler with eulerdamp off integrates bearing damping explicitly, so the discrete momentum")
+    w("       balance over a shift is exact (the analytic jump uses the same applied-torque history). -->")
+    w(f'  <option timestep="{_f(h)}" gravity="0 0 0" integrator="Euler" iterations="{numerics.solver_iterations}"'
+      f' tolerance="{_f(numerics.solver_tolerance)}">')
+    w('    <flag eulerdamp="disable"/>')
+    w("  </option>")
+    w("")
+    w("  <default>")
+    w('    <joint type="hinge" axis="0 0 1"/>')
+    w('    <geom type="cylinder" contype="0" conaffinity="0" mass="0"/>')
+    w(f"    <!-- Gear meshes: rigid teeth, held with a time constant of {numerics.mesh_timeconst_steps:g} timesteps. -->")
+    w('    <default class="mesh">')
+    w(f'      <equality solref="{_f(mesh_tc)} 1" solimp="0.99 0.999 0.001 0.5 2"/>')
+    w("    </default>")
+    w(f"    <!-- Clutch locks: critically damped, time constant {numerics.lock_timeconst_steps:g} timesteps. -->")
+    w('    <default class="lock">')
+    w(f'      <equality solref="{_f(lock_tc)} 1" solimp="0.99 0.999 0.001 0.5 2"/>')
+    w("    </default>")
+    w("  </default>")
+    w("")
+    w("  <worldbody>")
+    for coupling, name in ((mods.coupling("input"), DRIVE_ROTOR), (mods.coupling("output"), LOAD_ROTOR)):
+        if coupling is None:
+            continue
+        _, ixx = _disk_inertia(coupling.rotor_inertia, 0.03)
+        w(f"    <!-- {name}: the {coupling.side} motor's rotor, inertia {_f(coupling.rotor_inertia)} kg m^2, coupled to"
+          f" {layout.input if coupling.side == 'input' else layout.output} by the tendon shaft_{coupling.side} -->")
+        w(f'    <body name="{name}" pos="0 0 {-0.1 if coupling.side == "input" else 0.15}">')
+        w(f'      <joint name="{name}"{limit if name == drive else ""}/>')
+        w(f'      <inertial pos="0 0 0" mass="{_f(2 * coupling.rotor_inertia / 0.03**2)}" '
+          f'diaginertia="{_f(ixx)} {_f(ixx)} {_f(coupling.rotor_inertia)}"/>')
+        w("    </body>")
+    for member in layout.members:
+        damping = (params[member.damping] if member.damping else 0.0) + extra_damping.get(member.name, 0.0)
+        extra = limit if member.name == drive else ""
+        if member.name in frictionloss:   # Coulomb bearing friction, as stiff as a lock
+            extra += f' frictionloss="{_f(frictionloss[member.name])}" solreffriction="{_f(lock_tc)} 1"'
+        w(f'    <body name="{member.name}">')
+        dnote = f" {member.damping} = {_f(damping)} N m s/rad" if member.damping else " no bearing damping"
+        w(f"      <!-- {member.name}: hinge about the common axis;{dnote} -->")
+        w(f'      <joint name="{member.name}" damping="{_f(damping)}"{extra}/>')
+        for gi, gear in enumerate(member.gears):
+            izz, radius = params[gear.inertia], params[gear.radius]
+            mass, ixx = _disk_inertia(izz, radius)
+            z = set_z[pgs_of_ring[member.name].name] if member.name in pgs_of_ring else gi * _SET_SPACING_M
+            w(f"      <!-- {gear.name}: axial inertia {gear.inertia} = {_f(izz)} kg m^2; mass and transverse inertia"
+              f" of a solid disk of radius {gear.radius} (they never move a hinge about z) -->")
+            w(f'      <body name="{gear.name}" pos="0 0 {_f(z)}">')
+            w(f'        <inertial pos="0 0 0" mass="{_f(mass)}" diaginertia="{_f(ixx)} {_f(ixx)} {_f(izz)}"/>')
+            w(f'        <geom name="{gear.name}" size="{_f(radius)} {_f(radius / 8)}"/>')
+            w("      </body>")
+        for s in layout.pgs:
+            if s.carrier != member.name:
+                continue
+            r_s, r_p, I_p, m_p = params[s.r_s], params[s.r_p], params[s.I_p], params[s.m_p]
+            radius = r_s + r_p
+            _, ixx = _disk_inertia(I_p, r_p)
+            w(f"      <!-- {s.name}: {n} planets at the centre radius {s.r_s} + {s.r_p} = {_f(radius)} m, evenly spaced;")
+            w(f"           spin inertia {s.I_p} = {_f(I_p)} kg m^2, mass {s.m_p} = {_f(m_p)} kg (orbit inertia from MuJoCo) -->")
+            for j, planet in enumerate(s.planet_names(n)):
+                ang = 2 * math.pi * j / n
+                w(f'      <body name="{planet}" pos="{_f(radius * math.cos(ang))} {_f(radius * math.sin(ang))} {_f(set_z[s.name])}">')
+                w(f'        <joint name="{planet}"/>')
+                w(f'        <inertial pos="0 0 0" mass="{_f(m_p)}" diaginertia="{_f(ixx)} {_f(ixx)} {_f(I_p)}"/>')
+                w(f'        <geom name="{planet}" size="{_f(r_p)} {_f(r_p / 8)}"/>')
+                w("      </body>")
+        w("    </body>")
+    w("  </worldbody>")
+    w("")
+    w("  <tendon>")
+    for s in layout.pgs:
+        r_s, r_p, r_r = params[s.r_s], params[s.r_p], params[s.r_r]
+        for planet in s.planet_names(n):
+            w(f"    <!-- {s.sun}-{planet} mesh, an external pair relative to the carrier:")
+            w(f"         {s.r_s} (w_{s.sun} - w_{s.carrier}) + {s.r_p} w_{planet} = 0, so the coefficients are")
+            w(f"         {s.sun}: {s.r_s} = {_f(r_s)}, {s.carrier}: -{s.r_s} = {_f(-r_s)}, {planet}: {s.r_p} = {_f(r_p)} -->")
+            w(f'    <fixed name="sun_{planet}">')
+            w(f'      <joint joint="{s.sun}" coef="{_f(r_s)}"/>')
+            w(f'      <joint joint="{s.carrier}" coef="{_f(-r_s)}"/>')
+            w(f'      <joint joint="{planet}" coef="{_f(r_p)}"/>')
+            w("    </fixed>")
+            w(f"    <!-- {s.ring}-{planet} mesh, an internal pair relative to the carrier:")
+            w(f"         {s.r_r} (w_{s.ring} - w_{s.carrier}) - {s.r_p} w_{planet} = 0, so the coefficients are")
+            w(f"         {s.ring}: {s.r_r} = {_f(r_r)}, {s.carrier}: -{s.r_r} = {_f(-r_r)}, {planet}: -{s.r_p} = {_f(-r_p)} -->")
+            w(f'    <fixed name="ring_{planet}">')
+            w(f'      <joint joint="{s.ring}" coef="{_f(r_r)}"/>')
+            w(f'      <joint joint="{s.carrier}" coef="{_f(-r_r)}"/>')
+            w(f'      <joint joint="{planet}" coef="{_f(-r_p)}"/>')
+            w("    </fixed>")
+    for c in layout.clutches:
+        parts = " - ".join(f"q_{m}" for m in c.direction())
+        w(f"    <!-- Slip coordinate of clutch {c.name} ({c.kind}): {parts}. Its lock holds it; while the clutch")
+        w(f"         slips, the actuator clutch_{c.name} applies the slipping torque along it. -->")
+        drag = f' damping="{_f(mods.slip_damping)}"' if mods.slip_damping else ""
+        w(f'    <fixed name="slip_{c.name}"{drag}>')
+        for m, coef in c.direction().items():
+            w(f'      <joint joint="{m}" coef="{_f(coef)}"/>')
+        w("    </fixed>")
+    for coupling, name in ((mods.coupling("input"), DRIVE_ROTOR), (mods.coupling("output"), LOAD_ROTOR)):
+        if coupling is None:
+            continue
+        member = layout.input if coupling.side == "input" else layout.output
+        half = coupling.dead_band / 2
+        if coupling.stiffness > 0:
+            attrs = (f' stiffness="{_f(coupling.stiffness)}" damping="{_f(coupling.damping)}"'
+                     f' springlength="{_f(-half)} {_f(half)}"')
+        else:
+            attrs = (f' damping="{_f(coupling.damping)}" limited="true" range="{_f(-half)} {_f(half)}"'
+                     f' solreflimit="{_f(lock_tc)} 1"')
+        w(f"    <!-- shaft_{coupling.side}: twist q_{name} - q_{member}; torsion spring with a dead band, or backlash -->")
+        w(f'    <fixed name="shaft_{coupling.side}"{attrs}>')
+        w(f'      <joint joint="{name}" coef="1"/>')
+        w(f'      <joint joint="{member}" coef="-1"/>')
+        w("    </fixed>")
+    w("  </tendon>")
+    w("")
+    w("  <equality>")
+    for s in layout.pgs:
+        for planet in s.planet_names(n):
+            w(f'    <tendon name="mesh_sun_{planet}" class="mesh" tendon1="sun_{planet}"/>')
+            w(f'    <tendon name="mesh_ring_{planet}" class="mesh" tendon1="ring_{planet}"/>')
+    for c in layout.clutches:
+        active = "true" if c.name in active_clutches else "false"
+        w(f"    <!-- Lock of clutch {c.name}: holds slip_{c.name} at its reference. The twin re-references it to the")
+        w("         current slip angle whenever it closes (polycoef[0]); a re-enabled equality would otherwise")
+        w("         pull back to the angle it had at load time. -->")
+        w(f'    <tendon name="{c.name}" class="lock" tendon1="slip_{c.name}" active="{active}"/>')
+    w("  </equality>")
+    w("")
+    w("  <actuator>")
+    w(f"    <!-- Drive motor on {layout.input}: a PI speed controller built from two actuators, both with the set")
+    w("         speed (rad/s) as control. motor_p: kv (w_set - w); motor_i integrates w_set into its activation")
+    w("         (a reference angle) and pushes kp (reference - angle) = Ki * integral of the speed error.")
+    w("         The joint's actuatorfrcrange clamps their sum to the motor's torque limit. -->")
+    w(f'    <velocity name="motor_p" joint="{drive}" kv="{_f(gains.kp)}"/>')
+    w(f'    <intvelocity name="motor_i" joint="{drive}" kp="{_f(gains.ki)}" actrange="-1e9 1e9"/>')
+    w("    <!-- Open-loop drive torque (N m), used instead of the PI when a run replays a recorded torque. -->")
+    w(f'    <motor name="drive_torque" joint="{drive}"/>')
+    w(f"    <!-- Load motor on {load}: its control is the torque it applies (N m; negative brakes), less")
+    w(f"         {_f(mods.load_viscous)} N m s/rad times the output speed. -->")
+    w(f'    <general name="load" joint="{load}" gainprm="1" biastype="affine" biasprm="0 0 {_f(-mods.load_viscous)}"/>')
+    for c in layout.clutches:
+        w(f"    <!-- Slipping torque of clutch {c.name} on its slip coordinate (N m): the twin sets it to")
+        w(f"         -{c.capacity} sign(slip speed) while the clutch engages by friction, else 0. -->")
+        if mods.clutch_ramp_s > 0:
+            w(f'    <general name="clutch_{c.name}" tendon="slip_{c.name}" dyntype="filterexact"'
+              f' dynprm="{_f(mods.clutch_ramp_s)}" gainprm="1"/>')
+        else:
+            w(f'    <motor name="clutch_{c.name}" tendon="slip_{c.name}"/>')
+    w("  </actuator>")
+    w("</mujoco>")
+    return "\n".join(out) + "\n"

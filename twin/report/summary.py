@@ -1,0 +1,124 @@
+"""Turn a run into its outputs: the trace table, the summary, the side-by-side jump table.
+
+Computation only; files are written by :mod:`twin.outputs` and figures drawn by :mod:`twin.plots`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.analysis.compare import JumpComparison, compare_holding, compare_jumps
+from twin.model.reduced import build_reduced, member_speeds
+from twin.io.scenario import Scenario
+from twin.sim.spec import RunResult
+from twin.units import RPM_PER_RAD_S, rpm_from_rad_s
+
+# Below this output speed the speed ratio is undefined and left as NaN.
+RATIO_MIN_OUTPUT_RAD_S = 1e-2
+
+
+@dataclass(frozen=True)
+class Traces:
+    """Columns sampled at the scenario's output rate; names carry their units."""
+
+    columns: dict[str, np.ndarray]
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.columns)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.columns[key]
+
+
+def traces(result: RunResult, rate_hz: float) -> Traces:
+    stride = max(1, int(round(1.0 / (rate_hz * result.h))))
+    ks = np.arange(0, len(result.t), stride)
+    kt = np.minimum(ks, len(result.motor_torque) - 1)   # torque of the step taken from sample k
+    red = result.reduced
+    cols = {"time_s": result.t[ks]}
+    for name, w in member_speeds(red, result.qvel[ks]).items():
+        cols[f"{name}_speed_rpm"] = rpm_from_rad_s(w)
+    cols["motor_torque_Nm"] = result.motor_torque[kt]
+    cols["load_torque_Nm"] = result.load_torque[kt]
+    for c, tq in result.clutch_torque.items():
+        cols[f"{c}_torque_Nm"] = tq[kt]
+    w_in = result.qvel[ks, red.index(red.layout.input)]
+    w_out = result.qvel[ks, red.index(red.layout.output)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cols["speed_ratio"] = np.where(np.abs(w_out) > RATIO_MIN_OUTPUT_RAD_S, w_in / w_out, np.nan)
+    return Traces(cols)
+
+
+def gear_ratios(scenario: Scenario) -> dict[str, float]:
+    """Input over output speed of every one-degree-of-freedom gear of the model."""
+    red = build_reduced(scenario.layout, scenario.spec.params)
+    out = {}
+    for g in scenario.layout.gears:
+        if red.complement(red.topology(g)).shape[1] == 1:
+            out[g] = red.gear_ratio(g)
+    return out
+
+
+def resolved_parameters(scenario: Scenario) -> dict:
+    """Every parameter the run used, SI units, keys in the paper's notation."""
+    spec = scenario.spec
+    p = spec.params
+    out = {k: (int(v) if k == "n_planets" else v) for k, v in p.items()}
+    for s in scenario.layout.pgs:   # derived: planet centre radius, as the model uses it
+        out[s.r_c] = p[s.r_s] + p[s.r_p]
+    c = spec.controller
+    out.update({
+        "tau_l": spec.load_torque_Nm,
+        "controller": {"kind": "PI", "kp": c.kp, "ki": c.ki, "kd": c.kd, "torque_limit_Nm": c.torque_limit_Nm},
+        "set_speed_rad_s": c.set_speed_rad_s,
+        "set_speed_rpm": c.set_speed_rad_s * RPM_PER_RAD_S,
+        "shifts": [{"t_s": s.t_s, "to": s.to} for s in spec.shifts],
+        "initial_gear": spec.initial_gear,
+        "start": spec.start,
+        "duration_s": spec.duration_s,
+        "timestep_s": spec.timestep_s,
+        "clutch_model": spec.clutch_model,
+        "settle_window_s": spec.settle_window_s,
+        "output_rate_hz": scenario.output_rate_hz,
+        "numerics": {"mesh_timeconst_s": spec.numerics_().mesh_timeconst_steps * spec.timestep_s,
+                     "lock_timeconst_s": spec.numerics_().lock_timeconst_steps * spec.timestep_s,
+                     "integrator": "Euler (eulerdamp disabled)"},
+        "model": scenario.layout.name,
+    })
+    return out
+
+
+def summary(scenario: Scenario, result: RunResult, jumps: list[JumpComparison] | None = None) -> dict:
+    jumps = compare_jumps(result) if jumps is None else jumps
+    final = member_speeds(result.reduced, rpm_from_rad_s(result.qvel[-1]))
+    return {
+        "scenario": scenario.name,
+        "description": scenario.description,
+        "model": scenario.layout.name,
+        "clutch_model": result.spec.clutch_model,
+        "gear_ratios": gear_ratios(scenario),
+        "shifts": [j.to_json() for j in jumps],
+        "holding_torque": [h.to_json() for h in compare_holding(result)],
+        "final_speeds_rpm": {k: float(v) for k, v in final.items()},
+        "parameters": resolved_parameters(scenario),
+    }
+
+
+def jump_table(jumps: list[JumpComparison]) -> str:
+    """The side-by-side table `twin jump` prints."""
+    lines = []
+    for j in jumps:
+        t0, t1 = j.window_s
+        locks = ", ".join(f"{c} closed at {t:.4f} s" for c, t in j.lock_time_s.items()) or "no lock closed"
+        lines.append(f"shift {j.from_gear} -> {j.to_gear} at t = {j.t_s:g} s ({locks}); "
+                     f"window {t0:.4f} .. {t1:.4f} s{' (TRUNCATED)' if j.truncated else ''}")
+        lines.append(f"  {'member':<10} {'before rpm':>12} {'analytic rpm':>14} {'MuJoCo rpm':>14} "
+                     f"{'abs err rpm':>12} {'rel err':>10}")
+        for m in j.analytic_rpm:
+            lines.append(f"  {m:<10} {j.v_minus_rpm[m]:>12.4f} {j.analytic_rpm[m]:>14.4f} {j.mujoco_rpm[m]:>14.4f} "
+                         f"{j.abs_error_rpm[m]:>12.2e} {j.rel_error[m]:>10.2e}")
+        lines.append(f"  max relative error {j.max_rel_error:.2e} (of the largest member jump)")
+    return "\n".join(lines) if lines else "no shifts in this scenario"

@@ -1,0 +1,147 @@
+"""The bank: a plan of test-bench cases (single effects at three levels, pairs, no effect, out of
+the library), recorded in worker processes, with the answers kept in a separate file."""
+
+from __future__ import annotations
+
+from twin.rig.testbench import SensorChain
+from twin.rig.testbench import Tolerances
+from twin.rig.testbench import record_case
+
+import json
+from pathlib import Path
+import numpy as np
+from twin.effects.library import EffectInstance, check_instance
+from twin.io.recording import Recording, RecordingMeta, write_recording
+from twin.io.scenario import Scenario
+from twin.sim.spec import Ripple
+
+
+# ----- the benchmark bank -------------------------------------------------------------------------
+# Amplitudes from about the noise level to clearly visible, per effect (options, values).
+BANK_SINGLE: dict[str, list[tuple[dict, dict]]] = {
+    "velocity_jump": [({}, {"event_interval_s": 0.08}), ({}, {"event_interval_s": 0.03}),
+                      ({}, {"event_interval_s": 0.005})],
+    "shaft_compliance": [({"side": "input"}, {"stiffness_Nm_per_rad": 500.0, "damping_ratio": 0.2}),
+                         ({"side": "input"}, {"stiffness_Nm_per_rad": 150.0, "damping_ratio": 0.05}),
+                         ({"side": "output"}, {"stiffness_Nm_per_rad": 50.0, "damping_ratio": 0.05})],
+    "backlash": [({"side": "input"}, {"dead_band_rad": 2e-4}), ({"side": "output"}, {"dead_band_rad": 0.003}),
+                 ({"side": "input"}, {"dead_band_rad": 0.02})],
+    "clutch_drag": [({}, {"drag_Nms_per_rad": 0.004}), ({}, {"drag_Nms_per_rad": 0.02}),
+                    ({}, {"drag_Nms_per_rad": 0.1})],
+    "clutch_lag": [({}, {"delay_s": 0.0005, "ramp_s": 0.0}), ({}, {"delay_s": 0.003, "ramp_s": 0.0}),
+                   ({}, {"delay_s": 0.01, "ramp_s": 0.02})],
+    "bearing_friction": [({"member": "input"}, {"torque_Nm": 0.02}), ({"member": "output"}, {"torque_Nm": 0.1}),
+                         ({"member": "input"}, {"torque_Nm": 0.5})],
+    "inertia_error": [({"member": "sun"}, {"factor": 1.1}), ({"member": "ring1"}, {"factor": 1.5}),
+                      ({"member": "carrier"}, {"factor": 1.1})],
+    "load_viscous": [({}, {"c_Nms_per_rad": 0.002}), ({}, {"c_Nms_per_rad": 0.02}), ({}, {"c_Nms_per_rad": 0.1})],
+    "sensor_delay": [({"channel": "output_speed_rpm"}, {"delay_s": 0.001}),
+                     ({"channel": "input_speed_rpm"}, {"delay_s": 0.005}),
+                     ({"channel": "input_speed_rpm"}, {"delay_s": 0.02})],
+}
+
+
+BANK_PAIRS = [
+    [("clutch_drag", {}, {"drag_Nms_per_rad": 0.03}), ("load_viscous", {}, {"c_Nms_per_rad": 0.05})],
+    [("velocity_jump", {}, {"event_interval_s": 0.01}), ("sensor_delay", {"channel": "input_speed_rpm"},
+                                                          {"delay_s": 0.01})],
+    [("bearing_friction", {"member": "output"}, {"torque_Nm": 0.2}), ("clutch_lag", {}, {"delay_s": 0.02,
+                                                                                         "ramp_s": 0.0})],
+    [("shaft_compliance", {"side": "input"}, {"stiffness_Nm_per_rad": 60.0, "damping_ratio": 0.05}),
+     ("inertia_error", {"member": "ring2"}, {"factor": 1.5})],
+]
+
+
+BANK_NONE = 8
+
+
+BANK_OUT_OF_LIBRARY = [Ripple("sun", 0.1, 2.0), Ripple("carrier", 0.3, 6.0), Ripple("sun", 0.03, 1.0)]
+
+
+VALIDATION_CONDITIONS = ({"load_torque_Nm": 1.6}, {"set_speed_rpm": 220.0})
+
+
+def bank_plan(layout) -> list[dict]:
+    """The cases of the bank, in a fixed order (the ids given to them are opaque)."""
+    plan = []
+    for eid, amps in BANK_SINGLE.items():
+        for level, (opts, vals) in zip(("low", "mid", "high"), amps):
+            plan.append({"kind": "single", "level": level,
+                         "effects": [check_instance(EffectInstance(eid, vals, opts), layout, "bank", eid)]})
+    for pair in BANK_PAIRS:
+        plan.append({"kind": "pair", "level": "mid",
+                     "effects": [check_instance(EffectInstance(e, v, o), layout, "bank", e) for e, o, v in pair]})
+    for _ in range(BANK_NONE):
+        plan.append({"kind": "none", "level": "none", "effects": []})
+    for r in BANK_OUT_OF_LIBRARY:
+        plan.append({"kind": "out_of_library", "level": "mid", "effects": [], "ripples": [r]})
+    return plan
+
+
+def _bank_case(args):
+    """One case of the bank (runs in a worker process: takes and returns plain data)."""
+    scenario_path, index, item, seed = args
+    from twin.io.scenario import load_scenario
+
+    scenario = load_scenario(scenario_path)
+    effects = [check_instance(EffectInstance(e["id"], e["values"], e["options"]), scenario.layout, "bank", e["id"])
+               for e in item["effects"]]
+    ripples = [Ripple(**r) for r in item.get("ripples", ())]
+    rec, answer, rig = record_case(scenario, effects, seed=seed, ripples=ripples)
+    cond = VALIDATION_CONDITIONS[index % len(VALIDATION_CONDITIONS)]
+    val, val_answer, _ = record_case(scenario, effects, seed=seed + 1, ripples=ripples, rig=rig, conditions=cond)
+    answer.update(kind=item["kind"], level=item["level"], validation_conditions=cond,
+                  validation_signature_sigma=val_answer["signature_sigma"])
+    return _plain(rec), _plain(val), answer
+
+
+def _plain(rec: Recording) -> tuple:
+    m = rec.meta
+    return ((m.sample_rate_hz, m.shift_command_s, m.set_speed_rpm, m.load_torque_Nm, dict(m.extra)),
+            np.asarray(rec.time_s), {k: np.asarray(v) for k, v in rec.channels.items()})
+
+
+def _unplain(data: tuple) -> Recording:
+    (rate, shifts, speed, load, extra), ts, channels = data
+    return Recording(meta=RecordingMeta(rate, shifts, speed, load, extra), time_s=ts, channels=channels)
+
+
+def make_bank(scenario: Scenario, out_dir: Path, answers_file: Path, *, seed: int = 2018, jobs: int = 1,
+              limit: int | None = None) -> dict:
+    """Generate the bank: ``out_dir/cases/<id>/{recording.csv, validation.csv, scenario.toml}``
+    and the answer key in ``answers_file`` (kept apart: nothing under out_dir names an effect)."""
+    from twin.io.outputs import staged_output
+
+    plan = bank_plan(scenario.layout)
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(len(plan))          # opaque ids: case numbers carry no hint
+    plan = [plan[i] for i in order][:limit]
+    plain = [dict(item, effects=[e.to_json() for e in item["effects"]],
+                  ripples=[r.__dict__ for r in item.get("ripples", ())]) for item in plan]
+    tasks = [(str(scenario.path), i, item, seed * 1000 + 7 * i) for i, item in enumerate(plain)]
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            results = list(pool.map(_bank_case, tasks))
+    else:
+        results = [_bank_case(t) for t in tasks]
+    scenario_text = Path(scenario.path).read_text()
+    answers = {"scenario": scenario.name, "seed": seed, "sensor_chain": SensorChain().__dict__,
+               "tolerances": Tolerances().__dict__, "cases": {}}
+    with staged_output(out_dir) as tmp:
+        for i, (rec, val, answer) in enumerate(results):
+            rec, val = _unplain(rec), _unplain(val)
+            case_id = f"case_{i:03d}"
+            folder = tmp / "cases" / case_id
+            folder.mkdir(parents=True)
+            write_recording(folder / "recording.csv", rec)
+            write_recording(folder / "validation.csv", val)
+            (folder / "scenario.toml").write_text(scenario_text)
+            answers["cases"][case_id] = answer
+    answers_file = Path(answers_file)
+    answers_file.parent.mkdir(parents=True, exist_ok=True)
+    tmp_answers = answers_file.with_suffix(answers_file.suffix + ".partial")
+    tmp_answers.write_text(json.dumps(answers, indent=2, default=float) + "\n")
+    tmp_answers.replace(answers_file)
+    return answers

@@ -1,0 +1,354 @@
+"""Run the twin in MuJoCo: PI-driven input, constant load, clutches switched as topology changes.
+
+A shift at time t releases the off-going clutches and closes the on-coming ones:
+
+* ``ideal``: the on-coming lock (a tendon equality on the clutch's slip coordinate) is enabled at
+  once, re-referenced to the current slip angle;
+* ``friction`` (paper Table 4): the on-coming clutch slips at its torque capacity (an actuator
+  on the slip tendon applies the capacity against the slip) until its slip speed reaches zero,
+  then the lock is enabled and holds. The stop is taken at the step whose next step would
+  cross zero, so the lock closes within one step of the true stop.
+
+Everything the comparison needs is recorded at every step: joint velocities, the applied
+generalized forces (actuators, damping; what MuJoCo used in that step) and each clutch's torque.
+"""
+
+from __future__ import annotations
+
+from twin.errors import TwinRunError
+
+from twin.sim.faults import CHECK_EVERY
+from twin.sim.spec import RunResult
+from twin.sim.spec import RunSpec
+from twin.sim.spec import ShiftRecord
+from twin.sim.spec import StateEvent
+from twin.sim.faults import check_warnings
+from twin.sim.faults import quiet_warning
+
+import math
+import mujoco
+import numpy as np
+from twin.model.mjcf import ControllerGains, ModelMods, build_xml, drive_joint, load_joint
+from twin.model.reduced import ReducedModel, build_reduced
+
+
+IMPULSIVE_TIMECONSTS = 6.0
+
+
+def compile_model(spec: RunSpec) -> mujoco.MjModel:
+    c = spec.controller
+    gains = ControllerGains(kp=c.kp, ki=c.ki, torque_limit_Nm=c.torque_limit_Nm)
+    closed = spec.layout.gears[spec.initial_gear]
+    xml = build_xml(spec.layout, spec.params, gains=gains, numerics=spec.numerics_(), active_clutches=closed,
+                    mods=spec.mods)
+    return mujoco.MjModel.from_xml_string(xml)
+
+
+class _Plant:
+    """Name-based access to the compiled model (never by index)."""
+
+    def __init__(self, model: mujoco.MjModel, reduced: ReducedModel, mods: ModelMods):
+        self.m = model
+        self.reduced = reduced
+        # reduced coordinate i <-> MuJoCo dof
+        self.dof = np.array([model.jnt_dofadr[model.joint(name).id] for name in reduced.coords])
+        self.qadr = np.array([model.jnt_qposadr[model.joint(name).id] for name in reduced.coords])
+        layout = reduced.layout
+        self.lock = {c.name: model.equality(c.name).id for c in layout.clutches}
+        self.slip = {c.name: model.tendon(f"slip_{c.name}").id for c in layout.clutches}
+        self.act_p = model.actuator("motor_p").id
+        self.act_i = model.actuator("motor_i").id
+        self.act_load = model.actuator("load").id
+        self.act_drive = model.actuator("drive_torque").id
+        self.drive_dof = model.jnt_dofadr[model.joint(drive_joint(layout, mods)).id]
+        self.drive_q = model.jnt_qposadr[model.joint(drive_joint(layout, mods)).id]
+        self.load_dof = model.jnt_dofadr[model.joint(load_joint(layout, mods)).id]
+        self.load_q = model.jnt_qposadr[model.joint(load_joint(layout, mods)).id]
+        self.act_clutch = np.array([model.actuator(f"clutch_{c.name}").id for c in layout.clutches])
+        self.clutch_index = {c.name: i for i, c in enumerate(layout.clutches)}
+        self.input_dof = model.jnt_dofadr[model.joint(layout.input).id]
+        self.output_dof = model.jnt_dofadr[model.joint(layout.output).id]
+        self.input_q = model.jnt_qposadr[model.joint(layout.input).id]
+        self.output_q = model.jnt_qposadr[model.joint(layout.output).id]
+
+    def disable_pi(self) -> None:
+        """Zero the PI actuators' gains (the drive then follows the drive_torque control)."""
+        for a in (self.act_p, self.act_i):
+            self.m.actuator_gainprm[a, 0] = 0.0
+            self.m.actuator_biasprm[a, :3] = 0.0
+
+    def slip_speed(self, d: mujoco.MjData, clutch: str) -> float:
+        return float(d.ten_velocity[self.slip[clutch]])
+
+    def close_lock(self, d: mujoco.MjData, clutch: str) -> None:
+        t = self.slip[clutch]
+        e = self.lock[clutch]
+        mujoco.mj_kinematics(self.m, d)
+        mujoco.mj_tendon(self.m, d)
+        self.m.eq_data[e, 0] = d.ten_length[t] - self.m.tendon_length0[t]
+        d.eq_active[e] = 1
+
+    def lock_rows(self, d: mujoco.MjData) -> np.ndarray:
+        """For each clutch (layout order), the index of its lock's row in ``efc_force``, or -1.
+
+        Rows are found by type and id, never by position, once per clutch-state change."""
+        mujoco.mj_forward(self.m, d)
+        rows = []
+        for e in self.lock.values():
+            sel = np.flatnonzero((d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (d.efc_id == e))
+            rows.append(int(sel[0]) if len(sel) else -1)
+        return np.array(rows, dtype=int)
+
+
+def _check(d: mujoco.MjData, plant: _Plant, k: int, h: float) -> None:
+    """Stop with a clear message on non-finite state (MuJoCo warnings: :func:`check_warnings`)."""
+    bad = ~np.isfinite(d.qvel[plant.dof]) | ~np.isfinite(d.qpos[plant.qadr])
+    if bad.any():
+        names = [plant.reduced.coords[i] for i in np.flatnonzero(bad)]
+        raise TwinRunError(f"non-finite state at t = {k * h:.6f} s in {', '.join(names)}")
+    check_warnings(d, plant.m, k, h)
+
+
+def steady_state(reduced: ReducedModel, spec: RunSpec) -> tuple[np.ndarray, float]:
+    """Velocities and motor torque of a steady run in the initial gear at the set speed."""
+    layout = reduced.layout
+    v = reduced.steady_velocity(spec.initial_gear, spec.controller.set_speed_rad_s)
+    T = reduced.complement(reduced.topology(spec.initial_gear))
+    f_rest = -spec.load_torque_Nm * reduced.unit(layout.output) - damping_vector(reduced) * v
+    e_in = reduced.unit(layout.input)
+    torque = float(-(T[:, 0] @ f_rest) / (T[:, 0] @ e_in))
+    return v, torque
+
+
+def damping_vector(reduced: ReducedModel) -> np.ndarray:
+    c = np.zeros(len(reduced.coords))
+    for m in reduced.layout.members:
+        if m.damping:
+            c[reduced.index(m.name)] = reduced.params[m.damping]
+    return c
+
+
+def _steps(t: float, h: float) -> int:
+    """Index of the first step at or after time t."""
+    return int(math.ceil(t / h - 1e-9))
+
+
+def run(spec: RunSpec) -> RunResult:
+    layout = spec.layout
+    if spec.controller.kd != 0:
+        raise ValueError("controller.kd: the twin's controller is PI; expected kd = 0")
+    reduced = build_reduced(layout, spec.params)
+    model = compile_model(spec)
+    # no auto-reset: a state MuJoCo finds bad stays as the step left it, and the run stops there
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    plant = _Plant(model, reduced, spec.mods)
+    d = mujoco.MjData(model)
+    warned = d.warning.number          # a view: any MuJoCo warning shows here at once
+    previous_handler = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(quiet_warning)
+    try:
+        return _run(spec, reduced, model, plant, d, warned)
+    finally:
+        mujoco.set_mju_user_warning(previous_handler)
+
+
+def _run(spec, reduced, model, plant, d, warned) -> RunResult:
+    layout, h = spec.layout, spec.timestep_s
+    clean = warned.tobytes()           # comparing bytes costs 0.15 us a step, warned.any() 0.75 us
+    n_steps = int(round(spec.duration_s / h))
+    ctrl = spec.controller
+
+    # initial state
+    mujoco.mj_resetData(model, d)
+    for c in layout.clutches:
+        d.eq_active[plant.lock[c.name]] = 1 if c.name in layout.gears[spec.initial_gear] else 0
+        model.eq_data[plant.lock[c.name], 0] = 0.0
+    if spec.drive_torque is not None:
+        plant.disable_pi()
+    if spec.start == "steady":
+        v0, torque0 = steady_state(reduced, spec)
+        d.qvel[plant.dof] = v0
+        d.qvel[plant.drive_dof] = v0[reduced.index(layout.input)]
+        d.qvel[plant.load_dof] = v0[reduced.index(layout.output)]
+        for side, torque, q_member, q_rotor in (("input", torque0, plant.input_q, plant.drive_q),
+                                               ("output", -spec.load_torque_Nm, plant.output_q, plant.load_q)):
+            cpl = spec.mods.coupling(side)
+            if cpl is not None:   # pre-twist the shaft to carry the steady torque
+                twist = math.copysign(cpl.dead_band / 2, torque) + (torque / cpl.stiffness if cpl.stiffness > 0 else 0)
+                d.qpos[q_rotor] = d.qpos[q_member] + twist
+        if spec.drive_torque is None:
+            if ctrl.ki == 0:
+                raise ValueError("start = 'steady' needs controller.ki > 0 to hold the steady torque")
+            d.act[model.actuator_actadr[plant.act_i]] = d.qpos[plant.drive_q] + torque0 / ctrl.ki
+    d.ctrl[plant.act_p] = ctrl.set_speed_rad_s
+    d.ctrl[plant.act_i] = ctrl.set_speed_rad_s
+    d.ctrl[plant.act_load] = -spec.load_torque_Nm
+    drive_u = spec.drive_torque.at(np.arange(n_steps) * h) if spec.drive_torque is not None else None
+    ripple = [(model.jnt_dofadr[model.joint(r.member).id], model.jnt_qposadr[model.joint(r.member).id],
+               r.amplitude_Nm, r.order) for r in spec.ripples]
+
+    def apply_ripple():
+        for dof_r, q_r, amp, order in ripple:
+            d.qfrc_applied[dof_r] = amp * math.sin(order * d.qpos[q_r])
+
+    mujoco.mj_forward(model, d)
+    n_pre = int(round(spec.preroll_s / h))
+    if drive_u is not None and n_pre:
+        d.ctrl[plant.act_drive] = drive_u[0]
+    for k in range(n_pre):
+        apply_ripple()
+        mujoco.mj_step(model, d)
+        if warned.tobytes() != clean:
+            check_warnings(d, model, k - n_pre, h)
+        if (k + 1) % CHECK_EVERY == 0:
+            _check(d, plant, k + 1 - n_pre, h)
+
+    t = np.arange(n_steps + 1) * h
+    nv, nu = model.nv, model.nu
+    qvel_all = np.empty((n_steps + 1, nv))
+    frc_act = np.empty((n_steps, nv))
+    frc_pas = np.empty((n_steps, nv))
+    frc_app = np.empty((n_steps, nv))
+    act_force = np.empty((n_steps, nu))
+    qvel_all[0] = d.qvel
+
+    shift_steps = {}
+    for s in sorted(spec.shifts, key=lambda s: s.t_s):
+        shift_steps.setdefault(_steps(s.t_s, h), s)
+    event_steps: dict[int, list[StateEvent]] = {}
+    for ev in spec.state_events:
+        event_steps.setdefault(_steps(ev.t_s, h), []).append(ev)
+    event_log: list[tuple[int, str, np.ndarray, np.ndarray]] = []
+    gear = spec.initial_gear
+    segments = [(0, gear)]
+    records: list[ShiftRecord] = []
+    slipping: dict[str, tuple[float, ShiftRecord]] = {}   # clutch -> (slip speed at engagement, its shift)
+    pending: dict[int, list[tuple[str, ShiftRecord]]] = {}   # step -> clutches to engage then
+    # A delay that is not a whole number of steps: the clutch engages at the step the delay ends
+    # in, with its torque for that step scaled by the part of the step that is left, so that the
+    # response is continuous in the delay (a fitted delay needs that).
+    delay_steps = int(math.floor(spec.engage_delay_s / h + 1e-9))
+    delay_part = 1.0 - (spec.engage_delay_s / h - delay_steps)
+    if delay_part < 1e-9:
+        delay_part = 1.0
+    partial: dict[str, float] = {}   # clutch -> full control, to restore after a partial first step
+    rows = plant.lock_rows(d)
+    has_row, rows_sel = rows >= 0, rows[rows >= 0]
+    lock_all = np.zeros((n_steps, len(layout.clutches)))
+
+    def engage(c: str, k: int, rec: ShiftRecord) -> None:
+        if spec.impulsive_interval_s is not None:
+            # stop the ring within the interval: 6 time constants of a critically damped lock, after
+            # which (1 + 6) e^-6 = 1.7% of the slip speed is left
+            model.eq_solref[plant.lock[c]] = (spec.impulsive_interval_s / IMPULSIVE_TIMECONSTS, 1.0)
+        if spec.clutch_model == "ideal" or spec.impulsive_interval_s is not None:
+            plant.close_lock(d, c)
+            rec.k_locked[c] = k
+            return
+        s0 = plant.slip_speed(d, c)
+        if s0 == 0.0:
+            plant.close_lock(d, c)
+            rec.k_locked[c] = k
+            return
+        capacity = spec.params[layout.clutch(c).capacity]
+        d.ctrl[plant.act_clutch[plant.clutch_index[c]]] = -math.copysign(capacity, s0)
+        slipping[c] = (s0, rec)
+
+    def stop_slip(c: str) -> None:
+        a = plant.act_clutch[plant.clutch_index[c]]
+        d.ctrl[a] = 0.0
+        if model.actuator_actadr[a] >= 0:
+            d.act[model.actuator_actadr[a]] = 0.0
+
+    for k in range(n_steps):
+        changed = False
+        cmd = shift_steps.get(k)
+        if cmd is not None:
+            before, after = set(layout.gears[gear]), set(layout.gears[cmd.to])
+            rec = ShiftRecord(cmd.t_s, gear, cmd.to, k, tuple(sorted(after - before)), tuple(sorted(before - after)))
+            for c in rec.offgoing:
+                d.eq_active[plant.lock[c]] = 0
+                stop_slip(c)
+                slipping.pop(c, None)
+            for c in rec.oncoming:
+                if spec.engage_delay_s > 0:
+                    pending.setdefault(k + delay_steps, []).append((c, rec))
+                else:
+                    engage(c, k, rec)
+            records.append(rec)
+            gear = cmd.to
+            segments.append((k, gear))
+            changed = True
+        for c, rec in pending.pop(k, ()):
+            if c in layout.gears[gear]:   # not released again in the meantime
+                engage(c, k, rec)
+                a = plant.act_clutch[plant.clutch_index[c]]
+                if c in slipping and delay_part < 1.0:
+                    partial[c] = float(d.ctrl[a])
+                    d.ctrl[a] *= delay_part
+                changed = True
+        if changed:
+            rows = plant.lock_rows(d)
+            has_row, rows_sel = rows >= 0, rows[rows >= 0]
+
+        for ev in event_steps.get(k, ()):
+            v_before = d.qvel[plant.dof].copy()
+            v_after = np.asarray(ev.apply(reduced, v_before.copy()), dtype=float)
+            d.qvel[plant.dof] = v_after
+            mujoco.mj_forward(model, d)
+            event_log.append((k, ev.label, v_before, v_after))
+
+        if drive_u is not None:
+            d.ctrl[plant.act_drive] = drive_u[k]
+        if ripple:
+            apply_ripple()
+        slip_before = {c: plant.slip_speed(d, c) for c in slipping} if slipping else None
+        mujoco.mj_step(model, d)
+        if warned.tobytes() != clean:
+            check_warnings(d, model, k, h)   # the step that started at t = k h
+        qvel_all[k + 1] = d.qvel
+        frc_act[k] = d.qfrc_actuator
+        frc_pas[k] = d.qfrc_passive
+        frc_app[k] = d.qfrc_applied
+        act_force[k] = d.actuator_force
+        if rows_sel.size:
+            lock_all[k, has_row] = d.efc_force[rows_sel]
+
+        for c, full in partial.items():
+            if c in slipping:
+                d.ctrl[plant.act_clutch[plant.clutch_index[c]]] = full
+        partial.clear()
+        if slipping:
+            for c, (s0, srec) in list(slipping.items()):
+                s = plant.slip_speed(d, c)
+                s_next = s + (s - slip_before[c])   # where one more step would take it
+                if s * s0 <= 0 or s_next * s0 <= 0:
+                    stop_slip(c)
+                    plant.close_lock(d, c)
+                    srec.k_locked[c] = k + 1
+                    del slipping[c]
+                    rows = plant.lock_rows(d)
+                    has_row, rows_sel = rows >= 0, rows[rows >= 0]
+        if (k + 1) % CHECK_EVERY == 0 or k + 1 == n_steps:
+            _check(d, plant, k + 1, h)
+
+    dof = plant.dof
+    qvel = qvel_all[:, dof]
+    f_applied = (frc_act + frc_pas + frc_app)[:, dof]
+    lim = ctrl.torque_limit_Nm
+    motor = np.clip(act_force[:, plant.act_p] + act_force[:, plant.act_i] + act_force[:, plant.act_drive], -lim, lim)
+    load = act_force[:, plant.act_load]
+    clutch_total = lock_all + act_force[:, plant.act_clutch]
+    clutch = {c.name: clutch_total[:, i] for i, c in enumerate(layout.clutches)}
+
+    # comparison windows
+    w = int(round(spec.settle_window_s / h))
+    for i, rec in enumerate(records):
+        start = max(rec.k_locked.values(), default=rec.k_switch)
+        end_limit = records[i + 1].k_switch if i + 1 < len(records) else n_steps
+        rec.k_settled = min(start + w, end_limit)
+        rec.truncated = start + w > end_limit or len(rec.k_locked) < len(rec.oncoming)
+
+    return RunResult(spec, reduced, model, t, qvel, f_applied, motor, load, clutch,
+                     qvel_all[:, plant.drive_dof].copy(), qvel_all[:, plant.load_dof].copy(),
+                     segments, records, event_log)

@@ -1,0 +1,131 @@
+"""What a run is given and what it returns: the run specification, shift commands, state events
+and the recorded result."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+import mujoco
+import numpy as np
+from twin.model.layout import Layout, Params
+from twin.model.mjcf import ModelMods, Numerics
+from twin.model.reduced import ReducedModel
+
+
+CLUTCH_MODELS = ("ideal", "friction")
+
+
+STARTS = ("rest", "steady")
+
+
+@dataclass(frozen=True)
+class Controller:
+    """PI speed control of the input member. ``kd`` must be 0 (see README, "The controller")."""
+
+    kp: float
+    ki: float
+    kd: float
+    torque_limit_Nm: float
+    set_speed_rad_s: float
+
+
+@dataclass(frozen=True)
+class ShiftCommand:
+    t_s: float
+    to: str
+
+
+@dataclass(frozen=True)
+class StateEvent:
+    """A change of state at a given time: ``apply(reduced, v)`` returns the new joint velocities
+    (reduced-model coordinate order) from the current ones. Used to add a computed velocity jump
+    to a run (the paper's phase 2). Applied after any shift scheduled for the same step."""
+
+    t_s: float
+    apply: Callable[[ReducedModel, np.ndarray], np.ndarray]
+    label: str = "state event"
+
+
+@dataclass(frozen=True)
+class DriveTorque:
+    """An open-loop drive torque history (replaces the PI): linear between samples, held beyond."""
+
+    t_s: np.ndarray
+    torque_Nm: np.ndarray
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        return np.interp(t, self.t_s, self.torque_Nm)
+
+
+@dataclass(frozen=True)
+class Ripple:
+    """A torque ripple A sin(order * angle) on a member (not part of the effect library: the test
+    bench uses it for out-of-library cases). Applied from Python at every step."""
+
+    member: str
+    amplitude_Nm: float
+    order: float
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    layout: Layout
+    params: Params
+    duration_s: float
+    timestep_s: float
+    initial_gear: str
+    controller: Controller
+    load_torque_Nm: float
+    clutch_model: str = "ideal"
+    start: str = "steady"
+    shifts: tuple[ShiftCommand, ...] = ()
+    settle_window_s: float = 0.01
+    numerics: Numerics | None = None
+    state_events: tuple[StateEvent, ...] = ()
+    mods: ModelMods = ModelMods()          # model changes (effect library)
+    engage_delay_s: float = 0.0            # on-coming clutches start to engage this long after the command
+    impulsive_interval_s: float | None = None   # on-coming clutches stop their ring within this interval
+    drive_torque: DriveTorque | None = None     # replay a torque instead of the PI
+    preroll_s: float = 0.0                 # simulated before t = 0 in the initial gear, not recorded
+    ripples: tuple[Ripple, ...] = ()
+
+    def numerics_(self) -> Numerics:
+        return self.numerics or Numerics(timestep_s=self.timestep_s)
+
+
+@dataclass
+class ShiftRecord:
+    """What happened at one shift, as step indices into the run's arrays."""
+
+    t_s: float
+    from_gear: str
+    to_gear: str
+    k_switch: int                   # the first step taken in the new clutch state
+    oncoming: tuple[str, ...]
+    offgoing: tuple[str, ...]
+    k_locked: dict[str, int] = field(default_factory=dict)   # step at which each lock closed
+    k_settled: int | None = None    # end of the comparison window
+    truncated: bool = False         # the window was cut by the end of the run or the next shift
+
+
+@dataclass
+class RunResult:
+    spec: RunSpec
+    reduced: ReducedModel
+    model: mujoco.MjModel
+    t: np.ndarray                   # (N+1,) s
+    qvel: np.ndarray                # (N+1, n) rad/s, reduced-model coordinate order
+    f_applied: np.ndarray           # (N, n) generalized applied force used in step k
+    motor_torque: np.ndarray        # (N,) N m on the input
+    load_torque: np.ndarray         # (N,) N m on the output
+    clutch_torque: dict[str, np.ndarray]   # (N,) N m on each clutch's slip coordinate (lock + slip)
+    drive_speed: np.ndarray         # (N+1,) rad/s of the drive motor's joint (its encoder)
+    load_speed: np.ndarray          # (N+1,) rad/s of the load motor's joint
+    gear_segments: list[tuple[int, str]]   # (first step, gear)
+    shifts: list[ShiftRecord]
+    state_events: list[tuple[int, str, np.ndarray, np.ndarray]] = field(default_factory=list)
+    # (step, label, velocities before, velocities after), reduced-model coordinate order
+
+    @property
+    def h(self) -> float:
+        return self.spec.timestep_s
