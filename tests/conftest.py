@@ -9,7 +9,8 @@ import pytest
 
 from twin.io.layouts import load_layout
 from twin.model.reduced import build_reduced
-from twin.sim.spec import Controller, RunSpec, ShiftCommand
+from twin.model.mjcf import Numerics
+from twin.sim.spec import RunSpec, ShiftCommand
 from twin.sim.run import run
 from twin.units import rad_s_from_rpm
 
@@ -41,13 +42,13 @@ def reduced(layout):
 
 
 def make_spec(layout, *, initial_gear="gear1", shifts=(), clutch_model="ideal", duration_s=1.0,
-              start="steady", timestep_s=1e-4, params=None, load_torque_Nm=2.26, settle_window_s=0.01):
+              start="steady", timestep_s=1e-4, params=None, load_torque_Nm=2.26):
     c = layout.controller
-    return RunSpec(layout=layout, params=params or layout.nominal(), duration_s=duration_s, timestep_s=timestep_s,
-                   initial_gear=initial_gear,
-                   controller=Controller(c.kp, c.ki, 0.0, c.torque_limit_Nm, rad_s_from_rpm(269.0)),
+    return RunSpec(layout=layout, params=params or layout.nominal(), duration_s=duration_s,
+                   numerics=Numerics(timestep_s=timestep_s), initial_gear=initial_gear,
+                   controller=c.with_set_speed(rad_s_from_rpm(269.0)),
                    load_torque_Nm=load_torque_Nm, clutch_model=clutch_model, start=start,
-                   shifts=tuple(ShiftCommand(t, g) for t, g in shifts), settle_window_s=settle_window_s)
+                   shifts=tuple(ShiftCommand(t, g) for t, g in shifts))
 
 
 @functools.lru_cache(maxsize=None)

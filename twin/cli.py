@@ -39,7 +39,7 @@ def cmd_run(args) -> int:
         from twin.paper import outputs as paper_out
         paper_run = paper.run_paper(scenario, phase1_result=result)
         result = paper_run.result                       # phase 2: the joined trace
-    jumps = compare_jumps(result)
+    jumps = compare_jumps(result, scenario.comparison_window_s)
     summ = summary(scenario, result, jumps)
     summ["wall_time_s"] = time.perf_counter() - t0
     tr = traces(result, scenario.output_rate_hz)
@@ -79,8 +79,8 @@ def cmd_jump(args) -> int:
     from twin.analysis.compare import compare_jumps
     from twin.report.summary import jump_table
 
-    _, result = _run_scenario(args.scenario)
-    print(jump_table(compare_jumps(result)))
+    scenario, result = _run_scenario(args.scenario)
+    print(jump_table(compare_jumps(result, scenario.comparison_window_s)))
     return 0
 
 
@@ -101,12 +101,12 @@ def cmd_params(args) -> int:
 
 def cmd_model(args) -> int:
     from twin.io.layouts import MODELS_DIR, load_layout
-    from twin.model.mjcf import ControllerGains, build_xml
+    from twin.model.mjcf import build_xml
 
     layout = load_layout(args.name)
     c = layout.controller
     first_gear = next(iter(layout.gears))
-    xml = build_xml(layout, layout.nominal(), gains=ControllerGains(c.kp, c.ki, c.torque_limit_Nm),
+    xml = build_xml(layout, layout.nominal(), gains=c,
                     active_clutches=layout.gears[first_gear])
     target = MODELS_DIR / layout.name / f"{layout.name}.xml"
     if args.write:

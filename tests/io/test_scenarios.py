@@ -17,7 +17,7 @@ def test_scenario_runs_clean(path):
     sc = load_scenario(path)
     result = run(sc.spec)   # raises on MuJoCo warnings or non-finite state
     assert np.all(np.isfinite(result.qvel))
-    jumps = compare_jumps(result)
+    jumps = compare_jumps(result, sc.comparison_window_s)
     assert len(jumps) == len(sc.spec.shifts)
     for j in jumps:
         # the 0.1% holds at the comparison timestep (0.1 ms) into one-DOF gears; coarser

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 from twin.io.layouts import MODELS_DIR, load_layout
-from twin.model.mjcf import ControllerGains, build_xml
+from twin.model.mjcf import build_xml
 
 MODEL_DIRS = sorted(p for p in MODELS_DIR.iterdir() if p.is_dir())
 
 
 def _nominal_xml(layout):
     c = layout.controller
-    return build_xml(layout, layout.nominal(), gains=ControllerGains(c.kp, c.ki, c.torque_limit_Nm),
+    return build_xml(layout, layout.nominal(), gains=c,
                      active_clutches=layout.gears[next(iter(layout.gears))])
 
 

@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from twin.model.mjcf import ControllerGains, build_xml
+from twin.model.mjcf import build_xml
 from twin.model.reduced import build_willis, choose_independent, independent_complement, jump_eq11, jump_general, member_speeds, willis_phi
 from twin.units import rad_s_from_rpm, rpm_from_rad_s
 
@@ -131,7 +131,7 @@ def test_willis_and_planet_spin_relations(layout, reduced):
 def _compiled(layout):
     c = layout.controller
     return mujoco.MjModel.from_xml_string(
-        build_xml(layout, layout.nominal(), gains=ControllerGains(c.kp, c.ki, c.torque_limit_Nm)))
+        build_xml(layout, layout.nominal(), gains=c))
 
 
 def test_mass_matrix_matches_mujoco(layout, reduced):

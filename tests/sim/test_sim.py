@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import cached_run
-from twin.analysis.compare import compare_holding, compare_jumps
+from twin.analysis.compare import compare_holding, compare_jumps, comparison_window
 from twin.model.reduced import member_speeds
 from twin.units import rpm_from_rad_s
 
@@ -53,7 +53,8 @@ def test_friction_clutch_slips_at_capacity_then_holds(layout, kind):
     torque = result.clutch_torque[clutch][rec.k_switch:k_lock]
     np.testing.assert_allclose(torque, -np.sign(slip[0]) * capacity, rtol=1e-12)
     assert k_lock > rec.k_switch + 10, "the slip lasted more than ten steps"
-    after = rpm_from_rad_s(result.qvel[rec.k_settled:, result.reduced.index(ring)])
+    _, k_settled, _ = comparison_window(result, 0)
+    after = rpm_from_rad_s(result.qvel[k_settled:, result.reduced.index(ring)])
     assert np.abs(after).max() < 0.01
 
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 
 from twin.model.reduced import member_speeds
-from twin.sim.spec import RunResult, ShiftRecord
+from twin.sim.spec import RunResult
 from twin.units import rpm_from_rad_s
 
 
@@ -48,9 +48,24 @@ class JumpComparison:
         }
 
 
-def compare_shift(result: RunResult, rec: ShiftRecord) -> JumpComparison:
+DEFAULT_WINDOW_S = 0.01   # 20 lock time constants at 0.1 ms (twin.model.mjcf.Numerics)
+
+
+def comparison_window(result: RunResult, i: int, window_s: float = DEFAULT_WINDOW_S) -> tuple[int, int, bool]:
+    """Steps (v-, v+) of shift ``i``'s comparison and whether the window was cut short: by the end
+    of the run, by the next shift, or because an on-coming lock never closed."""
+    rec = result.shifts[i]
+    n_steps = len(result.motor_torque)
+    start = max(rec.k_locked.values(), default=rec.k_switch)
+    end_limit = result.shifts[i + 1].k_switch if i + 1 < len(result.shifts) else n_steps
+    w = int(round(window_s / result.h))
+    return rec.k_switch, min(start + w, end_limit), start + w > end_limit or len(rec.k_locked) < len(rec.oncoming)
+
+
+def compare_shift(result: RunResult, i: int, window_s: float = DEFAULT_WINDOW_S) -> JumpComparison:
     red, h = result.reduced, result.h
-    k0, k1 = rec.k_switch, rec.k_settled
+    rec = result.shifts[i]
+    k0, k1, truncated = comparison_window(result, i, window_s)
     v_minus, v_mj = result.qvel[k0], result.qvel[k1]
     impulse = result.f_applied[k0:k1].sum(axis=0) * h
     v_an = red.jump(red.topology(result.spec.layout.gears[rec.to_gear]), v_minus, impulse)
@@ -66,11 +81,12 @@ def compare_shift(result: RunResult, rec: ShiftRecord) -> JumpComparison:
         lock_time_s={c: k * h for c, k in rec.k_locked.items()},
         v_minus_rpm={k: float(v) for k, v in before.items()}, analytic_rpm=d_an, mujoco_rpm=d_mj,
         abs_error_rpm=abs_err, rel_error=rel, max_rel_error=max(rel.values()), impulse_Nms=imp,
-        truncated=rec.truncated)
+        truncated=truncated)
 
 
-def compare_jumps(result: RunResult) -> list[JumpComparison]:
-    return [compare_shift(result, rec) for rec in result.shifts]
+def compare_jumps(result: RunResult, window_s: float = DEFAULT_WINDOW_S) -> list[JumpComparison]:
+    """Every shift's analytic jump beside MuJoCo's, over windows of ``window_s`` after the locks."""
+    return [compare_shift(result, i, window_s) for i in range(len(result.shifts))]
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,8 @@ from types import MappingProxyType
 
 from twin.errors import TwinInputError, near_miss
 from twin.io.config import read_toml, require
-from twin.model.layout import (CLUTCH_KINDS, Clutch, ControllerDefaults, Gear, Layout, Member, Parameter,
+from twin.model.controller import Controller
+from twin.model.layout import (CLUTCH_KINDS, Clutch, Gear, Layout, Member, Parameter,
                                PlanetarySet, check_params)
 
 MODELS_DIR = Path(__file__).resolve().parent.parent.parent / "models"
@@ -89,7 +90,7 @@ def load_layout(name_or_path: str | Path) -> Layout:
         gears[gname] = closed
 
     ctl = require(raw, "controller", where, dict, "a [controller] table")
-    controller = ControllerDefaults(
+    controller = Controller(
         kp=float(require(ctl, "kp", where, (int, float), "a number")),
         ki=float(require(ctl, "ki", where, (int, float), "a number")),
         kd=float(require(ctl, "kd", where, (int, float), "a number")),

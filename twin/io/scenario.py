@@ -12,7 +12,7 @@ from twin.io.config import NUMBER
 from twin.io.config import check_keys
 from twin.io.config import read_toml
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
 
@@ -20,7 +20,7 @@ from twin.errors import TwinInputError, near_miss
 from twin.model.layout import Layout, resolve_params
 from twin.io.layouts import load_layout
 from twin.model.mjcf import Numerics
-from twin.sim.spec import CLUTCH_MODELS, STARTS, Controller, RunSpec, ShiftCommand
+from twin.sim.spec import CLUTCH_MODELS, STARTS, RunSpec, ShiftCommand
 from twin.units import rad_s_from_rpm
 
 if TYPE_CHECKING:
@@ -65,6 +65,7 @@ class Scenario:
     spec: RunSpec
     output_rate_hz: float
     overrides: Mapping[str, float]
+    comparison_window_s: float = 0.01   # [comparison] settle_window_s: jumps are compared this long after the locks
     effects: tuple = ()          # EffectInstance, already applied to spec (output-only ones to measure)
     paper: "PaperOptions | None" = None   # the [paper] table (twin.paper): the paper's two-phase method
 
@@ -138,8 +139,8 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
     if kd != 0:
         raise TwinInputError(where, "controller.kd", f"expected 0: the twin's controller is PI (Table 3's D is "
                              f"destabilizing, see README), got {kd}")
-    controller = Controller(
-        kp=float(ctl_t.get("kp", defaults.kp)), ki=float(ctl_t.get("ki", defaults.ki)), kd=kd,
+    controller = replace(
+        defaults, kp=float(ctl_t.get("kp", defaults.kp)), ki=float(ctl_t.get("ki", defaults.ki)), kd=kd,
         torque_limit_Nm=float(ctl_t.get("torque_limit_Nm", defaults.torque_limit_Nm)),
         set_speed_rad_s=rad_s_from_rpm(float(ctl_t.get("set_speed_rpm", 269.0))))
     if not controller.torque_limit_Nm > 0:
@@ -193,10 +194,9 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
         shifts.append(ShiftCommand(t_s, to))
         current, last_t = to, t_s
 
-    spec = RunSpec(layout=layout, params=params, duration_s=duration, timestep_s=h, initial_gear=gear,
+    spec = RunSpec(layout=layout, params=params, duration_s=duration, numerics=numerics, initial_gear=gear,
                    controller=controller, load_torque_Nm=float(tables["load"].get("torque_Nm", 2.26)),
-                   clutch_model=clutch_model, start=start, shifts=tuple(shifts), settle_window_s=window,
-                   numerics=numerics, preroll_s=preroll)
+                   clutch_model=clutch_model, start=start, shifts=tuple(shifts), preroll_s=preroll)
     effects = ()
     if "effects" in raw:
         from twin.effects.library import apply_effects, parse_effects_table
@@ -214,7 +214,8 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
         paper = parse_paper_options(raw["paper"], where, spec)
     return Scenario(path=path or Path(where), name=str(top.get("name", Path(where).stem)),
                     description=str(top.get("description", "")), layout=layout, spec=spec,
-                    output_rate_hz=rate, overrides=dict(params_raw), effects=effects, paper=paper)
+                    output_rate_hz=rate, overrides=dict(params_raw), comparison_window_s=window,
+                    effects=effects, paper=paper)
 
 
 def list_scenarios() -> list[Path]:

@@ -13,6 +13,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Mapping
 
+from twin.model.controller import Controller
 from twin.errors import TwinInputError, near_miss
 
 
@@ -96,17 +97,6 @@ class Parameter:
 
 
 @dataclass(frozen=True)
-class ControllerDefaults:
-    """The rig's speed controller as the layout declares it (a scenario may override it)."""
-
-    kp: float
-    ki: float
-    kd: float
-    torque_limit_Nm: float
-    source: str
-
-
-@dataclass(frozen=True)
 class Layout:
     name: str
     description: str
@@ -117,7 +107,7 @@ class Layout:
     clutches: tuple[Clutch, ...]
     gears: Mapping[str, tuple[str, ...]]
     parameters: Mapping[str, Parameter]
-    controller: ControllerDefaults
+    controller: Controller
     path: Path = field(compare=False)
 
     @property

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from twin.model.controller import Controller
 from twin.model.layout import Layout, Params
 
 # Axial spacing of the planetary sets in the picture; it has no effect on the dynamics (all
@@ -45,15 +46,6 @@ class Numerics:
     lock_timeconst_steps: float = 5.0
     solver_iterations: int = 50
     solver_tolerance: float = 1e-12
-
-
-@dataclass(frozen=True)
-class ControllerGains:
-    """PI gains of the drive motor (the set speed is the actuators' control input, rad/s)."""
-
-    kp: float
-    ki: float
-    torque_limit_Nm: float
 
 
 DRIVE_ROTOR = "drive_rotor"   # body/joint of the drive motor's rotor when the input shaft is compliant
@@ -122,7 +114,7 @@ def planet_joints(layout: Layout, params: Params) -> list[str]:
     return [p for s in layout.pgs for p in s.planet_names(params.n_planets())]
 
 
-def build_xml(layout: Layout, params: Params, *, gains: ControllerGains, numerics: Numerics = Numerics(),
+def build_xml(layout: Layout, params: Params, *, gains: Controller, numerics: Numerics = Numerics(),
               active_clutches: tuple[str, ...] = (), mods: ModelMods = ModelMods()) -> str:
     """The MJCF text of ``layout`` with ``params``; ``active_clutches`` start locked."""
     h = numerics.timestep_s

@@ -81,10 +81,10 @@ def resolved_parameters(scenario: Scenario) -> dict:
         "duration_s": spec.duration_s,
         "timestep_s": spec.timestep_s,
         "clutch_model": spec.clutch_model,
-        "settle_window_s": spec.settle_window_s,
+        "settle_window_s": scenario.comparison_window_s,
         "output_rate_hz": scenario.output_rate_hz,
-        "numerics": {"mesh_timeconst_s": spec.numerics_().mesh_timeconst_steps * spec.timestep_s,
-                     "lock_timeconst_s": spec.numerics_().lock_timeconst_steps * spec.timestep_s,
+        "numerics": {"mesh_timeconst_s": spec.numerics.mesh_timeconst_steps * spec.timestep_s,
+                     "lock_timeconst_s": spec.numerics.lock_timeconst_steps * spec.timestep_s,
                      "integrator": "Euler (eulerdamp disabled)"},
         "model": scenario.layout.name,
     })
@@ -92,7 +92,7 @@ def resolved_parameters(scenario: Scenario) -> dict:
 
 
 def summary(scenario: Scenario, result: RunResult, jumps: list[JumpComparison] | None = None) -> dict:
-    jumps = compare_jumps(result) if jumps is None else jumps
+    jumps = compare_jumps(result, scenario.comparison_window_s) if jumps is None else jumps
     final = member_speeds(result.reduced, rpm_from_rad_s(result.qvel[-1]))
     return {
         "scenario": scenario.name,

@@ -14,6 +14,8 @@ sensor chain, and reads only the recording and the scenario.
 
 from __future__ import annotations
 
+from twin.model.mjcf import Numerics
+
 import math
 from dataclasses import dataclass, replace
 from typing import Sequence
@@ -76,9 +78,8 @@ def perturbed_spec(spec: RunSpec, rng: np.random.Generator, tol: Tolerances = To
         if rel:
             changes[name] = spec.params[name] * (1 + rng.uniform(-rel, rel))
     load = spec.load_torque_Nm * (1 + rng.uniform(-tol.load, tol.load))
-    window = max(spec.settle_window_s, 100 * truth_timestep_s)
-    rig = replace(spec, params=spec.params.replace(**changes), load_torque_Nm=load, timestep_s=truth_timestep_s,
-                  numerics=None, settle_window_s=window)
+    rig = replace(spec, params=spec.params.replace(**changes), load_torque_Nm=load,
+                  numerics=Numerics(timestep_s=truth_timestep_s))
     return rig, {"params": dict(rig.params), "load_torque_Nm": load, "timestep_s": truth_timestep_s}
 
 

@@ -28,7 +28,7 @@ from twin.sim.faults import quiet_warning
 import math
 import mujoco
 import numpy as np
-from twin.model.mjcf import ControllerGains, ModelMods, build_xml, drive_joint, load_joint
+from twin.model.mjcf import ModelMods, build_xml, drive_joint, load_joint
 from twin.model.reduced import ReducedModel, build_reduced
 
 
@@ -36,10 +36,8 @@ IMPULSIVE_TIMECONSTS = 6.0
 
 
 def compile_model(spec: RunSpec) -> mujoco.MjModel:
-    c = spec.controller
-    gains = ControllerGains(kp=c.kp, ki=c.ki, torque_limit_Nm=c.torque_limit_Nm)
     closed = spec.layout.gears[spec.initial_gear]
-    xml = build_xml(spec.layout, spec.params, gains=gains, numerics=spec.numerics_(), active_clutches=closed,
+    xml = build_xml(spec.layout, spec.params, gains=spec.controller, numerics=spec.numerics, active_clutches=closed,
                     mods=spec.mods)
     return mujoco.MjModel.from_xml_string(xml)
 
@@ -340,14 +338,6 @@ def _run(spec, reduced, model, plant, d, warned) -> RunResult:
     load = act_force[:, plant.act_load]
     clutch_total = lock_all + act_force[:, plant.act_clutch]
     clutch = {c.name: clutch_total[:, i] for i, c in enumerate(layout.clutches)}
-
-    # comparison windows
-    w = int(round(spec.settle_window_s / h))
-    for i, rec in enumerate(records):
-        start = max(rec.k_locked.values(), default=rec.k_switch)
-        end_limit = records[i + 1].k_switch if i + 1 < len(records) else n_steps
-        rec.k_settled = min(start + w, end_limit)
-        rec.truncated = start + w > end_limit or len(rec.k_locked) < len(rec.oncoming)
 
     return RunResult(spec, reduced, model, t, qvel, f_applied, motor, load, clutch,
                      qvel_all[:, plant.drive_dof].copy(), qvel_all[:, plant.load_dof].copy(),

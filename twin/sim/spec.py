@@ -7,26 +7,14 @@ from dataclasses import dataclass, field
 from typing import Callable
 import mujoco
 import numpy as np
+from twin.model.controller import Controller
 from twin.model.layout import Layout, Params
 from twin.model.mjcf import ModelMods, Numerics
 from twin.model.reduced import ReducedModel
 
 
 CLUTCH_MODELS = ("ideal", "friction")
-
-
 STARTS = ("rest", "steady")
-
-
-@dataclass(frozen=True)
-class Controller:
-    """PI speed control of the input member. ``kd`` must be 0 (see README, "The controller")."""
-
-    kp: float
-    ki: float
-    kd: float
-    torque_limit_Nm: float
-    set_speed_rad_s: float
 
 
 @dataclass(frozen=True)
@@ -67,20 +55,20 @@ class Ripple:
     order: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RunSpec:
+    """Everything one run needs. The timestep is the numerics' own (``numerics.timestep_s``)."""
+
     layout: Layout
     params: Params
     duration_s: float
-    timestep_s: float
+    numerics: Numerics
     initial_gear: str
     controller: Controller
     load_torque_Nm: float
     clutch_model: str = "ideal"
     start: str = "steady"
     shifts: tuple[ShiftCommand, ...] = ()
-    settle_window_s: float = 0.01
-    numerics: Numerics | None = None
     state_events: tuple[StateEvent, ...] = ()
     mods: ModelMods = ModelMods()          # model changes (effect library)
     engage_delay_s: float = 0.0            # on-coming clutches start to engage this long after the command
@@ -89,8 +77,9 @@ class RunSpec:
     preroll_s: float = 0.0                 # simulated before t = 0 in the initial gear, not recorded
     ripples: tuple[Ripple, ...] = ()
 
-    def numerics_(self) -> Numerics:
-        return self.numerics or Numerics(timestep_s=self.timestep_s)
+    @property
+    def timestep_s(self) -> float:
+        return self.numerics.timestep_s
 
 
 @dataclass
@@ -104,8 +93,6 @@ class ShiftRecord:
     oncoming: tuple[str, ...]
     offgoing: tuple[str, ...]
     k_locked: dict[str, int] = field(default_factory=dict)   # step at which each lock closed
-    k_settled: int | None = None    # end of the comparison window
-    truncated: bool = False         # the window was cut by the end of the run or the next shift
 
 
 @dataclass
