@@ -8,12 +8,11 @@ import functools
 import pytest
 
 from twin.io.layouts import load_layout
-from twin.model.reduced import build_reduced
 from twin.model.mjcf import Numerics
-from twin.sim.spec import RunSpec, ShiftCommand
+from twin.model.reduced import build_reduced
 from twin.sim.run import run
+from twin.sim.spec import RunSpec, ShiftCommand
 from twin.units import rad_s_from_rpm
-
 
 # A short scenario for command-line tests: steady gear 1, ideal upshift at 0.1 s, 0.3 s long.
 SHORT_SCENARIO = """

@@ -10,8 +10,8 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from conftest import SHORT_SCENARIO
+
 from twin.cli import main
 from twin.io.scenario import list_scenarios, load_scenario
 

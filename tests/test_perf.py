@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import math
 
-from twin.perf import bench, table
 from twin.cli import build_parser
+from twin.perf import bench, table
 
 KEYS = ("step_cost_ratio_vs_rollout", "realtime_factor", "twin_step_us", "rollout_step_us", "run_wall_s",
         "rollout_wall_s", "twin_step_us_median", "rollout_step_us_median", "realtime_factor_median")

@@ -31,10 +31,10 @@ from twin.cli import main
 from twin.effects.library import EFFECTS
 from twin.errors import TwinInputError
 from twin.io.layouts import MODELS_DIR, load_layout
-from twin.model.layout import check_params
 from twin.io.recording import REQUIRED_COLUMNS, read_recording
-from twin.model.reduced import build_reduced, jump_eq11, jump_general
 from twin.io.scenario import _SCHEMA, _TABLES, load_scenario, parse_scenario
+from twin.model.layout import check_params
+from twin.model.reduced import build_reduced, jump_eq11, jump_general
 
 LAYOUT = load_layout("underdrive")
 METHODS = ("svd", "qr", "independent")

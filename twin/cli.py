@@ -26,18 +26,18 @@ def _run_scenario(path):
 
 
 def cmd_run(args) -> int:
-    from twin.report import plots
     from twin.analysis.compare import compare_jumps
     from twin.io.outputs import staged_output, write_csv, write_json
+    from twin.report import plots
     from twin.report.summary import gear_ratios, summary, traces
 
     t0 = time.perf_counter()
     scenario, result = _run_scenario(args.scenario)
     paper_run = None
     if getattr(scenario, "paper", None) is not None:   # the paper's two-phase method (twin/paper.py)
-        from twin.paper import method as paper
         from twin.paper import outputs as paper_out
-        paper_run = paper.run_paper(scenario, phase1_result=result)
+        from twin.paper.phase2 import run_paper
+        paper_run = run_paper(scenario, phase1_result=result)
         result = paper_run.result                       # phase 2: the joined trace
     jumps = compare_jumps(result, scenario.comparison_window_s)
     summ = summary(scenario, result, jumps)
@@ -61,13 +61,13 @@ def cmd_run(args) -> int:
 
 
 def cmd_paper(args) -> int:
-    from twin.paper import method as paper
-    from twin.paper import outputs as paper_out
     from twin.io.outputs import json_default
     from twin.io.scenario import load_scenario
+    from twin.paper import outputs as paper_out
+    from twin.paper.phase2 import run_paper
 
     scenario = load_scenario(args.scenario)
-    pr = paper.run_paper(scenario)
+    pr = run_paper(scenario)
     if args.json:
         print(json.dumps(paper_out.summary_keys(pr, scenario.spec.load_torque_Nm), indent=2, default=json_default))
     else:
@@ -85,8 +85,8 @@ def cmd_jump(args) -> int:
 
 
 def cmd_params(args) -> int:
-    from twin.report.summary import resolved_parameters
     from twin.io.scenario import load_scenario
+    from twin.report.summary import resolved_parameters
 
     scenario = load_scenario(args.scenario)
     params = resolved_parameters(scenario)
@@ -123,8 +123,8 @@ def cmd_model(args) -> int:
 
 def cmd_controller(args) -> int:
     from twin.analysis import control
-    from twin.model.reduced import build_reduced
     from twin.io.scenario import load_scenario
+    from twin.model.reduced import build_reduced
 
     scenario = load_scenario(args.scenario)
     layout, spec = scenario.layout, scenario.spec
@@ -161,11 +161,11 @@ def cmd_controller(args) -> int:
 
 
 def cmd_testbench(args) -> int:
-    from twin.rig import bank, testbench
     from twin.errors import TwinInputError
     from twin.io.outputs import staged_output, write_json
     from twin.io.recording import write_recording
     from twin.io.scenario import load_scenario
+    from twin.rig import bank, testbench
 
     if args.bank:
         if not args.answers:
@@ -200,11 +200,11 @@ def cmd_testbench(args) -> int:
 
 
 def cmd_diagnose(args) -> int:
-    from twin.report import plots
-    from twin.diagnosis.verdict import diagnose
     from twin.diagnosis.report import report_markdown
+    from twin.diagnosis.verdict import diagnose
     from twin.io.outputs import staged_output, write_json
     from twin.io.scenario import load_scenario
+    from twin.report import plots
 
     scenario = load_scenario(args.scenario)
     result, arrays = diagnose(scenario, args.recording, validate_path=args.validate, jobs=args.jobs, drive=args.drive)

@@ -10,13 +10,22 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from conftest import make_spec
-from twin.effects.library import EFFECTS, EffectInstance, _reflected_inertia, apply_effects, check_instance, measure, parse_effects_table, variants
+
+from twin.effects.library import (
+    EFFECTS,
+    EffectInstance,
+    _reflected_inertia,
+    apply_effects,
+    check_instance,
+    measure,
+    parse_effects_table,
+    variants,
+)
 from twin.errors import TwinInputError
 from twin.model.reduced import build_reduced
-from twin.sim.spec import DriveTorque
 from twin.sim.run import run, steady_state
+from twin.sim.spec import DriveTorque
 from twin.units import rpm_from_rad_s
 
 

@@ -9,12 +9,18 @@ import time
 
 import numpy as np
 import pytest
+from conftest import cached_run
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import cached_run
 from twin.errors import TwinInputError
-from twin.io.recording import Recording, RecordingMeta, read_recording, validate, write_recording
+from twin.io.recording import (
+    Recording,
+    RecordingMeta,
+    read_recording,
+    validate,
+    write_recording,
+)
 from twin.report.summary import traces
 
 RATE = 1000.0

@@ -11,7 +11,15 @@ import numpy as np
 import pytest
 
 from twin.model.mjcf import build_xml
-from twin.model.reduced import build_willis, choose_independent, independent_complement, jump_eq11, jump_general, member_speeds, willis_phi
+from twin.model.reduced import (
+    build_willis,
+    choose_independent,
+    independent_complement,
+    jump_eq11,
+    jump_general,
+    member_speeds,
+    willis_phi,
+)
 from twin.units import rad_s_from_rpm, rpm_from_rad_s
 
 

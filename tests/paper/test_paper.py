@@ -17,20 +17,26 @@ import tomllib
 import numpy as np
 import pytest
 
-from twin.io.paper_table import PaperOptions
-from twin.paper import method as paper
-from twin.paper import reference
 from twin.cli import main
 from twin.errors import TwinInputError
-from twin.model.reduced import build_willis, choose_independent, independent_complement, willis_phi
+from twin.io.paper_table import PaperOptions
 from twin.io.scenario import load_scenario, parse_scenario
+from twin.model.reduced import (
+    build_willis,
+    choose_independent,
+    independent_complement,
+    willis_phi,
+)
+from twin.paper import method as paper
+from twin.paper import reference
+from twin.paper.phase2 import run_paper
 from twin.units import RPM_PER_RAD_S
 
 
 @functools.lru_cache(maxsize=None)
 def cached_paper(name: str):
     sc = load_scenario(name)
-    return sc, paper.run_paper(sc)
+    return sc, run_paper(sc)
 
 
 @functools.lru_cache(maxsize=None)
@@ -38,7 +44,7 @@ def cached_paper_source_no_delay():
     """Phase 2 with Eq. (22)'s printed jump added at the shift itself (ring 2 still slipping)."""
     sc, pr1 = cached_paper("paper_phase1")
     opts = PaperOptions(phase=2, jump="paper", jump_delay_s=0.0, where="test")
-    return paper.run_paper(sc, phase1_result=pr1.phase1.result, options=opts)
+    return run_paper(sc, phase1_result=pr1.phase1.result, options=opts)
 
 
 @pytest.fixture(scope="module")
@@ -334,7 +340,7 @@ def test_unreachable_fit_with_fit_interval_is_input_error(p1run):
     opts = PaperOptions(phase=2, fit_member="ring1", fit_target_rad_s=2.4432, fit_interval=True,
                               where="f.toml")
     with pytest.raises(TwinInputError) as exc:
-        paper.run_paper(sc, phase1_result=pr.phase1.result, options=opts)
+        run_paper(sc, phase1_result=pr.phase1.result, options=opts)
     assert exc.value.field == "paper.fit_target_rad_s" and "largest is 2.09" in exc.value.expected
 
 

@@ -19,14 +19,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import SHORT_SCENARIO, make_spec
 
-from conftest import make_spec
 from twin.cli import EXIT_RUN, main
-from conftest import SHORT_SCENARIO
 from twin.errors import TwinRunError
 from twin.io.scenario import parse_scenario
-from twin.sim.spec import Ripple, StateEvent
 from twin.sim.run import run
+from twin.sim.spec import Ripple, StateEvent
 
 TIME_RE = re.compile(r"t = (-?\d+\.\d+) s")
 SHORT = SHORT_SCENARIO.replace('name = "short"', 'name = "fault"')

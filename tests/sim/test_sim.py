@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import cached_run
+
 from twin.analysis.compare import compare_holding, compare_jumps, comparison_window
 from twin.model.reduced import member_speeds
 from twin.units import rpm_from_rad_s

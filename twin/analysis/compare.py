@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-
 from twin.model.reduced import member_speeds
 from twin.sim.spec import RunResult
 from twin.units import rpm_from_rad_s

@@ -2,20 +2,18 @@
 
 from __future__ import annotations
 
-from twin.diagnosis.experiment import Experiment
-from twin.diagnosis.params import with_nuisance
-from twin.diagnosis.experiment import experiment
-from twin.diagnosis.params import nuisance_for
-
 from concurrent.futures import ProcessPoolExecutor
 from typing import Sequence
+
 import numpy as np
+
+from twin.diagnosis.experiment import Experiment, experiment
+from twin.diagnosis.params import nuisance_for, with_nuisance
 from twin.effects.library import EffectInstance, apply_effects, check_instance, measure
 from twin.errors import TwinRunError
 from twin.io.scenario import load_scenario
-from twin.sim.spec import RunSpec
 from twin.sim.run import run
-
+from twin.sim.spec import RunSpec
 
 # ----- simulation workers -------------------------------------------------------------------------
 _W: dict = {}

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
+
 import numpy as np
+
 from twin.errors import TwinInputError
 from twin.io.recording import Recording, read_recording
 from twin.io.scenario import Scenario
 from twin.sim.spec import DriveTorque, RunSpec, ShiftCommand
 from twin.units import rad_s_from_rpm
-
 
 CHANNELS = ("input_speed_rpm", "output_speed_rpm", "input_torque_Nm")
 

@@ -3,13 +3,14 @@ and effect instances built from fitted values."""
 
 from __future__ import annotations
 
-from twin.diagnosis.rules import NUISANCE_TOLERANCE
-from twin.diagnosis.stats import Stats
-
 import math
 from dataclasses import dataclass, replace
 from typing import Sequence
+
 import numpy as np
+
+from twin.diagnosis.rules import NUISANCE_TOLERANCE
+from twin.diagnosis.stats import Stats
 from twin.effects.library import EFFECTS, EffectInstance, check_instance
 from twin.sim.spec import RunSpec
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-
-
 LOCATE_WINDOW_S = 0.025      # residual smoothed over this window to locate mismatches
 
 

@@ -2,22 +2,22 @@
 
 from __future__ import annotations
 
-from twin.diagnosis.rules import CALIBRATION_GN_STEPS
-from twin.diagnosis.evaluate import Evaluator
-from twin.diagnosis.params import Fit
-from twin.diagnosis.stats import Stats
-from twin.diagnosis.params import effects_builder
-from twin.diagnosis.params import free_params
-from twin.diagnosis.params import screening_grid
-from twin.diagnosis.stats import effective_bic
-from twin.diagnosis.experiment import experiment
-from twin.diagnosis.stats import noise_sigma
-from twin.diagnosis.params import nuisance_for
-from twin.diagnosis.stats import residuals
-
 import math
+
 import numpy as np
 from scipy.optimize import least_squares
+
+from twin.diagnosis.evaluate import Evaluator
+from twin.diagnosis.experiment import experiment
+from twin.diagnosis.params import (
+    Fit,
+    effects_builder,
+    free_params,
+    nuisance_for,
+    screening_grid,
+)
+from twin.diagnosis.rules import CALIBRATION_GN_STEPS
+from twin.diagnosis.stats import Stats, effective_bic, noise_sigma, residuals
 from twin.effects.library import EFFECTS, EffectInstance, check_instance, variants
 from twin.io.scenario import Scenario
 

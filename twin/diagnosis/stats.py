@@ -3,15 +3,13 @@ effective-sample BIC, and the windows where the residual exceeds the noise."""
 
 from __future__ import annotations
 
-from twin.diagnosis.rules import BATCH_SIZES
-from twin.diagnosis.experiment import Experiment
-from twin.diagnosis.rules import LOCATE_SIGMA
-from twin.diagnosis.rules import LOCATE_WINDOW_S
-from twin.diagnosis.rules import MERGE_GAP_S
-
 import math
 from dataclasses import dataclass
+
 import numpy as np
+
+from twin.diagnosis.experiment import Experiment
+from twin.diagnosis.rules import BATCH_SIZES, LOCATE_SIGMA, LOCATE_WINDOW_S, MERGE_GAP_S
 
 
 def noise_sigma(y: np.ndarray) -> float:

@@ -27,27 +27,26 @@ The steps (README, "Diagnosis"):
 
 from __future__ import annotations
 
-from twin.diagnosis.search import Diagnosis
-from twin.diagnosis.rules import EVIDENCE_MIN
-from twin.diagnosis.params import Nuisance
-from twin.diagnosis.rules import PAIR_RELATIVE
-from twin.diagnosis.rules import PAIR_TOP
-from twin.diagnosis.rules import REFINE_TOP
-from twin.diagnosis.rules import TIE_MARGIN
-from twin.diagnosis.rules import UNEXPLAINED_CHI2
-from twin.diagnosis.rules import UNEXPLAINED_FRACTION
-from twin.diagnosis.rules import UNEXPLAINED_MIN_S
-from twin.diagnosis.rules import UNEXPLAINED_SIGMA
-from twin.diagnosis.params import with_nuisance
-from twin.diagnosis.stats import channel_tau
-from twin.diagnosis.experiment import experiment
-from twin.diagnosis.stats import locate
-from twin.diagnosis.stats import noise_sigma
-from twin.diagnosis.stats import residuals
-from twin.diagnosis.evaluate import simulate
-
 import time
+
 import numpy as np
+
+from twin.diagnosis.evaluate import simulate
+from twin.diagnosis.experiment import experiment
+from twin.diagnosis.params import Nuisance, with_nuisance
+from twin.diagnosis.rules import (
+    EVIDENCE_MIN,
+    PAIR_RELATIVE,
+    PAIR_TOP,
+    REFINE_TOP,
+    TIE_MARGIN,
+    UNEXPLAINED_CHI2,
+    UNEXPLAINED_FRACTION,
+    UNEXPLAINED_MIN_S,
+    UNEXPLAINED_SIGMA,
+)
+from twin.diagnosis.search import Diagnosis
+from twin.diagnosis.stats import channel_tau, locate, noise_sigma, residuals
 from twin.io.scenario import Scenario
 
 

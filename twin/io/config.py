@@ -16,17 +16,18 @@ NUMBER = (int, float)
 MAX_ABS_NUMBER = 1e300
 
 
-def read_toml(path: str | Path, kind: str, what: str) -> dict[str, Any]:
+def read_toml(path: str | Path, kind: str, what: str, *, field: str = "file") -> dict[str, Any]:
     """The TOML table in ``path``; ``kind`` names the file ("scenario file") and ``what`` says what
-    was expected ("a .toml path or a name in scenarios/")."""
+    was expected ("a .toml path or a name in scenarios/"); ``field`` is the field a file that
+    cannot be read is reported under."""
     where = str(path)
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError:
-        raise TwinInputError(where, "file", f"no such {kind}; expected {what}") from None
+        raise TwinInputError(where, field, f"no such {kind}; expected {what}") from None
     except IsADirectoryError:
-        raise TwinInputError(where, "file", f"is a folder; expected {what}") from None
+        raise TwinInputError(where, field, f"is a folder; expected {what}") from None
     except tomllib.TOMLDecodeError as exc:
         raise TwinInputError(where, "syntax", f"invalid TOML ({exc})") from None
     except UnicodeDecodeError:
@@ -36,7 +37,7 @@ def read_toml(path: str | Path, kind: str, what: str) -> dict[str, Any]:
     except ValueError as exc:   # an integer of thousands of digits, a NUL in the name
         raise TwinInputError(where, "syntax", f"cannot read ({str(exc).split(';')[0]}); expected {what}") from None
     except OSError as exc:      # a symlink loop, no permission
-        raise TwinInputError(where, "file", f"cannot read ({exc.strerror or type(exc).__name__}); "
+        raise TwinInputError(where, field, f"cannot read ({exc.strerror or type(exc).__name__}); "
                              f"expected {what}") from None
 
 

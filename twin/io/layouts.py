@@ -8,8 +8,16 @@ from types import MappingProxyType
 from twin.errors import TwinInputError, near_miss
 from twin.io.config import read_toml, require
 from twin.model.controller import Controller
-from twin.model.layout import (CLUTCH_KINDS, Clutch, Gear, Layout, Member, Parameter,
-                               PlanetarySet, check_params)
+from twin.model.layout import (
+    CLUTCH_KINDS,
+    Clutch,
+    Gear,
+    Layout,
+    Member,
+    Parameter,
+    PlanetarySet,
+    check_params,
+)
 
 MODELS_DIR = Path(__file__).resolve().parent.parent.parent / "models"
 
@@ -25,7 +33,7 @@ def load_layout(name_or_path: str | Path) -> Layout:
     if not path.suffix:
         path = MODELS_DIR / str(name_or_path) / "layout.toml"
     where = str(path)
-    raw = read_toml(path, "layout file", "models/<name>/layout.toml")
+    raw = read_toml(path, "layout file", "models/<name>/layout.toml", field="model")
 
     parameters = {}
     for pname, entry in require(raw, "parameters", where, dict, "a [parameters] table").items():

@@ -3,13 +3,14 @@ against the scenario's run."""
 
 from __future__ import annotations
 
-from twin.io.config import NUMBER
-
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
+
 from twin.errors import TwinInputError, near_miss
+from twin.io.config import NUMBER
 from twin.model.reduced import build_reduced
 from twin.sim.spec import RunSpec
+
 if TYPE_CHECKING:   # only for annotations: twin.scenario imports this module
     pass
 
@@ -56,7 +57,9 @@ def parse_paper_options(table: Any, where: str, spec: RunSpec) -> PaperOptions:
     """Check a scenario's ``[paper]`` table against its run; every bad value is a TwinInputError."""
     if not isinstance(table, dict):
         raise TwinInputError(where, "paper", f"expected a [paper] table, got {table!r}")
-    from twin.io.config import check_keys# here: twin.scenario imports this module for [paper]
+    from twin.io.config import (
+        check_keys,  # here: twin.scenario imports this module for [paper]
+    )
 
     check_keys(table, _SCHEMA, where, "paper.")
     if "phase" not in table:

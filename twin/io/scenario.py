@@ -8,17 +8,14 @@ the file, the field and what was expected, with a near miss suggested for unknow
 
 from __future__ import annotations
 
-from twin.io.config import NUMBER
-from twin.io.config import check_keys
-from twin.io.config import read_toml
-
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
 
 from twin.errors import TwinInputError, near_miss
-from twin.model.layout import Layout, resolve_params
+from twin.io.config import NUMBER, check_keys, read_toml
 from twin.io.layouts import load_layout
+from twin.model.layout import Layout, resolve_params
 from twin.model.mjcf import Numerics
 from twin.sim.spec import CLUTCH_MODELS, STARTS, RunSpec, ShiftCommand
 from twin.units import rad_s_from_rpm

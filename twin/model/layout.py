@@ -13,9 +13,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Mapping
 
-from twin.model.controller import Controller
 from twin.errors import TwinInputError, near_miss
-
+from twin.model.controller import Controller
 
 # r_r = r_s + 2 r_p must hold for a planet to fit between sun and ring. Table 5 is printed to
 # 0.1 mm and misses it by 0.1 mm in both sets, so the check allows rounding of the printed

@@ -2,25 +2,31 @@
 
 from __future__ import annotations
 
-from twin.paper.method import clean_float
-from twin.paper.method import IntervalFit
-from twin.paper.reference import PAPER_DW_RAD_S
-from twin.paper.reference import PAPER_DW_RPM
-from twin.paper.reference import PAPER_EVENT_INTERVAL_S
-from twin.paper.reference import PAPER_GEAR_RATIOS
-from twin.paper.reference import PAPER_JUMP_DELAY_S
-from twin.paper.reference import PAPER_TAU_EQ21
-from twin.paper.reference import PAPER_T_EQ21
-from twin.paper.method import PaperModel
-from twin.paper.method import PaperRun
-from twin.paper.method import Phase1
-from twin.paper.method import eq22_consistency
-from twin.paper.method import phase1
-
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
+
 import numpy as np
+
+from twin.paper.method import (
+    IntervalFit,
+    PaperModel,
+    Phase1,
+    clean_float,
+    eq22_consistency,
+    phase1,
+)
+from twin.paper.phase2 import PaperRun
+from twin.paper.reference import (
+    PAPER_DW_RAD_S,
+    PAPER_DW_RPM,
+    PAPER_EVENT_INTERVAL_S,
+    PAPER_GEAR_RATIOS,
+    PAPER_JUMP_DELAY_S,
+    PAPER_T_EQ21,
+    PAPER_TAU_EQ21,
+)
 from twin.sim.spec import RunResult
 from twin.units import RPM_PER_RAD_S
+
 if TYPE_CHECKING:   # only for annotations: twin.scenario imports this module
     from twin.report.summary import Traces
 

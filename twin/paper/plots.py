@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from twin.report.plots import new_figure, mark_shifts
+from twin.report.plots import mark_shifts, new_figure
 
 # The window the zoomed panels show around the event: from before t- to after it (s).
 ZOOM_BEFORE_S = 0.05

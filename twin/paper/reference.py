@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from twin.io.paper_table import DEFAULT_EVENT_INTERVAL_S, DEFAULT_FIT_TARGET_RAD_S
 
-from typing import TYPE_CHECKING
 if TYPE_CHECKING:   # only for annotations: twin.scenario imports this module
     pass
 

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin.analysis.compare import JumpComparison, compare_holding, compare_jumps
-from twin.model.reduced import build_reduced, member_speeds
 from twin.io.scenario import Scenario
+from twin.model.reduced import build_reduced, member_speeds
 from twin.sim.spec import RunResult
 from twin.units import RPM_PER_RAD_S, rpm_from_rad_s
 

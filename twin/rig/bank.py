@@ -3,18 +3,16 @@ the library), recorded in worker processes, with the answers kept in a separate 
 
 from __future__ import annotations
 
-from twin.rig.testbench import SensorChain
-from twin.rig.testbench import Tolerances
-from twin.rig.testbench import record_case
-
 import json
 from pathlib import Path
+
 import numpy as np
+
 from twin.effects.library import EffectInstance, check_instance
 from twin.io.recording import Recording, RecordingMeta, write_recording
 from twin.io.scenario import Scenario
+from twin.rig.testbench import SensorChain, Tolerances, record_case
 from twin.sim.spec import Ripple
-
 
 # ----- the benchmark bank -------------------------------------------------------------------------
 # Amplitudes from about the noise level to clearly visible, per effect (options, values).

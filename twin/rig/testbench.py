@@ -14,18 +14,25 @@ sensor chain, and reads only the recording and the scenario.
 
 from __future__ import annotations
 
-from twin.model.mjcf import Numerics
-
 import math
 from dataclasses import dataclass, replace
 from typing import Sequence
+
 import numpy as np
-from twin.effects.library import EFFECTS, EffectInstance, apply_effects, check_instance, measure
+
+from twin.effects.library import (
+    EFFECTS,
+    EffectInstance,
+    apply_effects,
+    check_instance,
+    measure,
+)
 from twin.errors import TwinInputError
 from twin.io.recording import Recording, RecordingMeta
 from twin.io.scenario import Scenario
-from twin.sim.spec import Ripple, RunSpec
+from twin.model.mjcf import Numerics
 from twin.sim.run import run
+from twin.sim.spec import Ripple, RunSpec
 from twin.units import RPM_PER_RAD_S
 
 

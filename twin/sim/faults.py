@@ -3,11 +3,10 @@ and non-finite states."""
 
 from __future__ import annotations
 
-
 import mujoco
 import numpy as np
-from twin.errors import TwinRunError
 
+from twin.errors import TwinRunError
 
 # Faults are looked for every this many steps (and at the end of every segment).
 CHECK_EVERY = 200

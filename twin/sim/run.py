@@ -15,22 +15,16 @@ generalized forces (actuators, damping; what MuJoCo used in that step) and each 
 
 from __future__ import annotations
 
-from twin.errors import TwinRunError
-
-from twin.sim.faults import CHECK_EVERY
-from twin.sim.spec import RunResult
-from twin.sim.spec import RunSpec
-from twin.sim.spec import ShiftRecord
-from twin.sim.spec import StateEvent
-from twin.sim.faults import check_warnings
-from twin.sim.faults import quiet_warning
-
 import math
+
 import mujoco
 import numpy as np
+
+from twin.errors import TwinRunError
 from twin.model.mjcf import ModelMods, build_xml, drive_joint, load_joint
 from twin.model.reduced import ReducedModel, build_reduced
-
+from twin.sim.faults import CHECK_EVERY, check_warnings, quiet_warning
+from twin.sim.spec import RunResult, RunSpec, ShiftRecord, StateEvent
 
 IMPULSIVE_TIMECONSTS = 6.0
 

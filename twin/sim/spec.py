@@ -5,13 +5,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Callable
+
 import mujoco
 import numpy as np
+
 from twin.model.controller import Controller
 from twin.model.layout import Layout, Params
 from twin.model.mjcf import ModelMods, Numerics
 from twin.model.reduced import ReducedModel
-
 
 CLUTCH_MODELS = ("ideal", "friction")
 STARTS = ("rest", "steady")
