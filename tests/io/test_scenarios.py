@@ -1,6 +1,6 @@
 """Every scenario file runs headless to the end without MuJoCo warnings (the run stops with a
-TwinRunError on any), and each of its shifts compares within the issue's tolerance where the
-lock is ideal."""
+TwinRunError on any), and each of its shifts compares within 0.1% (1% at the bench's coarser
+timestep) where the lock is ideal."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ def test_scenario_runs_clean(path):
     jumps = compare_jumps(result, sc.comparison_window_s)
     assert len(jumps) == len(sc.spec.shifts)
     for j in jumps:
-        # the issue's 0.1% holds at the comparison timestep (0.1 ms) into one-DOF gears; coarser
+        # 0.1% holds at the comparison timestep (0.1 ms) into one-DOF gears; coarser
         # scenarios (the bench's diagnosis twin at 0.5 ms) are held to 1%
         tol = 1e-3 if sc.spec.timestep_s <= 1e-4 else 1e-2
         if j.to_gear in ("gear1", "gear2"):

@@ -1,7 +1,7 @@
 """Diagnosis: where and how a recording disagrees with the twin, which physics the twin left out,
 that physics added and refitted, and the fit shown to improve, with honest statistics.
 
-The steps (README, "Diagnosis"):
+The steps (docs/diagnosis.md, "The method"):
 
 1. **Experiment.** The scenario's experiment with the recording's own metadata (set speed, load,
    shift times). The twin runs it closed loop, with the scenario's controller, and its drive

@@ -135,7 +135,7 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
     kd = float(ctl_t.get("kd", defaults.kd))
     if kd != 0:
         raise TwinInputError(where, "controller.kd", f"expected 0: the twin's controller is PI (Table 3's D is "
-                             f"destabilizing, see README), got {kd}")
+                             f"destabilizing, see docs/paper.md, 'The controller'), got {kd}")
     controller = replace(
         defaults, kp=float(ctl_t.get("kp", defaults.kp)), ki=float(ctl_t.get("ki", defaults.ki)), kd=kd,
         torque_limit_Nm=float(ctl_t.get("torque_limit_Nm", defaults.torque_limit_Nm)),
