@@ -30,7 +30,8 @@ from twin.sim.spec import Ripple, StateEvent
 TIME_RE = re.compile(r"t = (-?\d+\.\d+) s")
 SHORT = SHORT_SCENARIO.replace('name = "short"', 'name = "fault"')
 FAULTY = {
-    "load_1e12_Nm": SHORT + "[load]\ntorque_Nm = 1e12\n",
+    # a load the drive could hold (its torque limit is as large), but MuJoCo's control range cannot
+    "load_1e12_Nm": SHORT + "[controller]\ntorque_limit_Nm = 1e12\n[load]\ntorque_Nm = 1e12\n",
     "absurd_pi_gain": SHORT + "[controller]\nkp = 1e9\ntorque_limit_Nm = 1e15\n",
 }
 

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import numpy as np
 
 from twin.errors import TwinInputError
 from twin.io.recording import Recording, read_recording
-from twin.io.scenario import Scenario
+from twin.io.scenario import Scenario, check_operating_point
 from twin.sim.spec import DriveTorque, RunSpec, ShiftCommand
 from twin.units import rad_s_from_rpm
 
@@ -41,19 +42,13 @@ def experiment(scenario: Scenario, recording_path: str | Path, drive: str = "con
     where = str(recording_path)
     spec = scenario.spec
     meta = rec.meta
-    if len(meta.shift_command_s) != len(spec.shifts):
-        raise TwinInputError(where, "metadata shift_command_s",
-                             f"expected {len(spec.shifts)} shift time(s), as scenario {scenario.path} has, "
-                             f"got {len(meta.shift_command_s)}")
+    check_metadata(scenario, rec, where)
     shifts = tuple(ShiftCommand(t, s.to) for t, s in zip(meta.shift_command_s, spec.shifts))
     spec = replace(spec, shifts=shifts, load_torque_Nm=meta.load_torque_Nm,
                    controller=replace(spec.controller, set_speed_rad_s=rad_s_from_rpm(meta.set_speed_rpm)))
 
     def latency(key):
-        try:
-            return float(meta.extra.get(key, 0.0))
-        except ValueError:
-            raise TwinInputError(where, f"metadata {key}", f"expected a latency in s, got {meta.extra[key]!r}") from None
+        return metadata_latency(rec, key, where)
 
     _check_output_units(scenario, rec, where)
     channels = tuple(c for c in CHANNELS if c in rec.channels)
@@ -65,6 +60,74 @@ def experiment(scenario: Scenario, recording_path: str | Path, drive: str = "con
         raise TwinInputError("twin diagnose", "--drive", f"expected one of {DRIVES}, got {drive!r}")
     return Experiment(str(scenario.path), str(recording_path), spec, rec, latency("speed_latency_s"),
                       latency("torque_latency_s"), channels, drive)
+
+
+# The recording's first samples tell the state it starts in: their median over this long ...
+START_WINDOW_S = 0.02
+# ... must be the scenario's start speed (0 at rest, the set speed in steady gear) within this share
+# of the set speed, or START_MIN_RPM, whichever is larger (a steady start holds the set speed to
+# well under 1%; a PI from rest is far from it for the first 100 ms).
+START_RTOL = 0.25
+START_MIN_RPM = 5.0
+
+
+def metadata_latency(rec: Recording, key: str, where: str) -> float:
+    """A latency the recording documents (``speed_latency_s``, ``torque_latency_s``; 0 if absent):
+    finite, >= 0 and shorter than the recording."""
+    text = rec.meta.extra.get(key, "0")
+    try:
+        value = float(text)
+    except ValueError:
+        raise TwinInputError(where, f"metadata {key}", f"expected a latency in s, got {text!r}") from None
+    span = float(rec.time_s[-1] - rec.time_s[0])
+    if not (math.isfinite(value) and 0 <= value < span):
+        raise TwinInputError(where, f"metadata {key}", f"expected a latency in s, 0 <= latency < the recording's "
+                             f"{span:g} s, got {text!r}")
+    return value
+
+
+def check_metadata(scenario: Scenario, rec: Recording, where: str) -> None:
+    """The recording's metadata checked like scenario values, against the scenario it is diagnosed
+    with: as many shifts, each inside the run and at least the comparison window from the next,
+    an admissible set speed and load, a time span the scenario covers, and a first state that is
+    the scenario's start."""
+    spec, meta = scenario.spec, rec.meta
+    if len(meta.shift_command_s) != len(spec.shifts):
+        raise TwinInputError(where, "metadata shift_command_s",
+                             f"expected {len(spec.shifts)} shift time(s), as scenario {scenario.path} has, "
+                             f"got {len(meta.shift_command_s)}")
+    window = scenario.comparison_window_s
+    t0, t1 = float(rec.time_s[0]), float(rec.time_s[-1])
+    last = None
+    for t in meta.shift_command_s:
+        if not (max(t0, 0.0) < t < min(t1, spec.duration_s) - window):
+            raise TwinInputError(where, "metadata shift_command_s", f"expected shift times inside the recording and "
+                                 f"the scenario's run, {max(t0, 0.0):g} < t < {min(t1, spec.duration_s) - window:g} s "
+                                 f"(less the {window:g} s comparison window), got {t:g}")
+        if last is not None and t - last < window:
+            raise TwinInputError(where, "metadata shift_command_s", f"expected shifts at least the comparison window "
+                                 f"{window:g} s apart, got {t:g} after {last:g}")
+        last = t
+    check_operating_point(spec, meta.set_speed_rpm, meta.load_torque_Nm, where,
+                          ("metadata set_speed_rpm", "metadata load_torque_Nm"))
+    dt = 1.0 / meta.sample_rate_hz
+    if t1 > spec.duration_s + dt:
+        raise TwinInputError(where, "time_s", f"the recording runs to {t1:g} s, beyond the scenario's "
+                             f"{spec.duration_s:g} s ({scenario.path}); expected a scenario at least as long "
+                             f"([run] duration_s)")
+    for key in ("speed_latency_s", "torque_latency_s"):
+        metadata_latency(rec, key, where)
+    first = rec.input_speed_rpm[rec.time_s <= t0 + START_WINDOW_S]
+    start_rpm = float(np.median(first))
+    set_rpm = meta.set_speed_rpm
+    expected = 0.0 if spec.start == "rest" else set_rpm
+    tol = max(START_RTOL * abs(set_rpm), START_MIN_RPM)
+    if abs(start_rpm - expected) > tol:
+        state = "at rest" if spec.start == "rest" else f"in steady gear at the set speed {set_rpm:g} rpm"
+        other = "steady" if spec.start == "rest" else "rest"
+        raise TwinInputError(where, "column input_speed_rpm",
+                             f"the recording starts at {start_rpm:.4g} rpm, the scenario {scenario.path} {state}; "
+                             f"expected a scenario whose run starts as the recording does (run.start = '{other}')")
 
 
 def _check_output_units(scenario: Scenario, rec: Recording, where: str) -> None:

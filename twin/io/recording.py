@@ -305,10 +305,23 @@ def validate(rec: Recording, *, where: str = "recording", min_duration_s: float 
 # reading
 
 
+# A number as a CSV reader should take it: decimal digits with a point, an exponent, nan or inf.
+# Python's float() also takes '0_5' (as 5) and ' 1e3 '; a decimal comma ('1,5') splits the field.
+_NUMBER_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+
+
+def parse_number(text: str) -> float:
+    """The number in ``text`` (surrounding blanks allowed), or ValueError."""
+    s = text.strip()
+    if not _NUMBER_RE.fullmatch(s):
+        raise ValueError(f"not a number: {text!r}")
+    return float(s)
+
+
 def _parse_float(where: str, key: str, text: str) -> float:
     unit = _META_UNITS[key]
     try:
-        v = float(text)
+        v = parse_number(text)
     except ValueError:
         raise TwinInputError(where, f"metadata {key}", f"expected a number in {unit}, got {text!r}") from None
     return v
@@ -337,7 +350,7 @@ def _parse_meta(where: str, lines: list[tuple[int, str]]) -> RecordingMeta:
     if shift_text:
         for part in shift_text.split(","):
             try:
-                shifts.append(float(part))
+                shifts.append(parse_number(part))
             except ValueError:
                 raise TwinInputError(where, "metadata shift_command_s",
                                      f"expected comma-separated times in s (e.g. '3.675' or '1.0, 3.675', empty for "
@@ -353,7 +366,7 @@ def _parse_meta(where: str, lines: list[tuple[int, str]]) -> RecordingMeta:
 
 def _looks_numeric(fields: list[str]) -> bool:
     try:
-        [float(f) for f in fields]
+        [parse_number(f) for f in fields]
     except ValueError:
         return False
     return True
@@ -391,6 +404,9 @@ def read_recording(path, *, min_duration_s: float | None = None) -> Recording:
                              f"({expected_header}[,{LOAD_TORQUE}]) and rows of samples")
     header_line = k + 1
     header = [h.strip() for h in next(csv.reader([lines[k]]))]
+    if len(header) == 1 and ";" in header[0]:
+        raise TwinInputError(where, "header", f"line {header_line} is separated by semicolons; expected a "
+                             f"comma-separated file ({expected_header}[,{LOAD_TORQUE}]) with a decimal point")
     if _looks_numeric(header):
         raise TwinInputError(where, "header", f"line {header_line} holds numbers, not column names; expected a "
                              f"header row ({expected_header}[,{LOAD_TORQUE}]) after the metadata lines")
@@ -406,14 +422,15 @@ def read_recording(path, *, min_duration_s: float | None = None) -> Recording:
                 raise TwinInputError(where, _row_field("", i, first_line), "a '#' line after the header; expected "
                                      "metadata lines only before the header")
             got = "0 (a blank line)" if not row else str(len(row))
+            hint = " (a decimal comma, as in '1,5'? expected a decimal point)" if len(row) > width else ""
             raise TwinInputError(where, _row_field("", i, first_line),
-                                 f"expected {width} fields, as the header, got {got}")
+                                 f"expected {width} fields, as the header, got {got}{hint}")
         try:
-            data.append([float(x) for x in row])
+            data.append([parse_number(x) for x in row])
         except ValueError:
             for j, x in enumerate(row):
                 try:
-                    float(x)
+                    parse_number(x)
                 except ValueError:
                     f = _row_field(header[j], i, first_line)
                     if not x.strip():

@@ -2,12 +2,13 @@
 
 A scenario names a model (``models/<name>/layout.toml``) and may override any of its parameters
 under ``[params]``; the run, the controller, the load, the clutch model, the shifts and the
-comparison window have their own tables. See the README for the full format. Every error names
+comparison window have their own tables. See docs/scenarios.md for the full format. Every error names
 the file, the field and what was expected, with a near miss suggested for unknown keys.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
@@ -30,6 +31,12 @@ SCENARIOS_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
 SETTLE_TIMECONSTS = 20.0
 MAX_TIMESTEP_S = 1e-3   # the PI loop's fastest closed-loop pole (~40 rad/s) needs far less; this
                         # bound keeps the lock and mesh time constants (multiples of dt) short
+
+# Admissible operating points. A set speed beyond the fastest EV traction motors (about 20,000 rpm)
+# is a unit error; so is a load more than twice what the drive can hold through the train's largest
+# ratio (its torque limit times that ratio), e.g. N cm written for N m.
+MAX_SET_SPEED_RPM = 30_000.0
+LOAD_MARGIN = 2.0
 
 MAX_STEPS = 10_000_000   # 1000 s at 0.1 ms; the run keeps every step's velocities and forces
 BYTES_PER_STEP = 400
@@ -65,6 +72,34 @@ class Scenario:
     comparison_window_s: float = 0.01   # [comparison] settle_window_s: jumps are compared this long after the locks
     effects: tuple = ()          # EffectInstance, already applied to spec (output-only ones to measure)
     paper: "PaperOptions | None" = None   # the [paper] table (twin.paper): the paper's two-phase method
+
+
+def max_load_torque_Nm(spec: RunSpec) -> float:
+    """The largest admissible load of a run: LOAD_MARGIN x the drive's torque limit x the train's
+    largest gear ratio (a gear with no single ratio, neutral or a tie-up, is passed over)."""
+    from twin.model.reduced import build_reduced
+
+    red = build_reduced(spec.layout, spec.params)
+    ratios = []
+    for g in spec.layout.gears:
+        try:
+            ratios.append(abs(red.gear_ratio(g)))
+        except ValueError:
+            continue
+    return LOAD_MARGIN * spec.controller.torque_limit_Nm * max(ratios, default=1.0)
+
+
+def check_operating_point(spec: RunSpec, set_speed_rpm: float, load_torque_Nm: float, where: str,
+                          fields: tuple[str, str]) -> None:
+    """Raise TwinInputError unless the set speed and the load are finite and admissible for the run
+    (``fields`` names them for the message: the scenario's keys or a recording's metadata)."""
+    if not (math.isfinite(set_speed_rpm) and abs(set_speed_rpm) <= MAX_SET_SPEED_RPM):
+        raise TwinInputError(where, fields[0], f"expected a set speed in rpm within +-{MAX_SET_SPEED_RPM:g}, "
+                             f"got {set_speed_rpm!r}")
+    limit = max_load_torque_Nm(spec)
+    if not (math.isfinite(load_torque_Nm) and abs(load_torque_Nm) <= limit):
+        raise TwinInputError(where, fields[1], f"expected a load in N m within +-{limit:.4g} ({LOAD_MARGIN:g} x the "
+                             f"drive's torque limit x the largest gear ratio), got {load_torque_Nm!r}")
 
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
@@ -194,6 +229,8 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
     spec = RunSpec(layout=layout, params=params, duration_s=duration, numerics=numerics, initial_gear=gear,
                    controller=controller, load_torque_Nm=float(tables["load"].get("torque_Nm", 2.26)),
                    clutch_model=clutch_model, start=start, shifts=tuple(shifts), preroll_s=preroll)
+    check_operating_point(spec, float(ctl_t.get("set_speed_rpm", 269.0)), spec.load_torque_Nm, where,
+                          ("controller.set_speed_rpm", "load.torque_Nm"))
     effects = ()
     if "effects" in raw:
         from twin.effects.library import apply_effects, parse_effects_table

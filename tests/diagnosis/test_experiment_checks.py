@@ -1,0 +1,83 @@
+"""A recording's metadata are checked like scenario values before any simulation: the diagnosis
+never compares a twin with a recording it cannot stand for (twin.diagnosis.experiment)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import SHORT_SCENARIO
+
+from twin.diagnosis.experiment import experiment
+from twin.errors import TwinInputError
+from twin.io.recording import Recording, RecordingMeta, write_recording
+from twin.io.scenario import load_scenario
+
+# SHORT_SCENARIO: 0.3 s, steady gear 1 at 269 rpm (2.26 N m), one shift at 0.1 s, 10 ms window
+
+
+@pytest.fixture()
+def scenario(tmp_path):
+    path = tmp_path / "short.toml"
+    path.write_text(SHORT_SCENARIO)
+    return load_scenario(path)
+
+
+def _recording(tmp_path, *, duration_s=0.3, start_rpm=269.0, shifts=(0.1,), load=2.26, extra=None):
+    t = np.arange(int(round(duration_s * 1000)) + 1) / 1000.0
+    ones = np.ones_like(t)
+    meta = RecordingMeta(sample_rate_hz=1000.0, shift_command_s=shifts, set_speed_rpm=269.0,
+                         load_torque_Nm=load, extra=extra or {})
+    rec = Recording(meta=meta, time_s=t, channels={"input_speed_rpm": start_rpm * ones,
+                                                    "output_speed_rpm": 67.32 * ones,
+                                                    "input_torque_Nm": 0.57 * ones})
+    path = tmp_path / "rec.csv"
+    write_recording(path, rec)
+    return path
+
+
+def test_a_consistent_recording_is_taken(tmp_path, scenario):
+    exp = experiment(scenario, _recording(tmp_path, extra={"speed_latency_s": "0.002"}))
+    assert exp.speed_latency_s == 0.002 and exp.spec.shifts[0].t_s == 0.1
+
+
+@pytest.mark.parametrize("kwargs,field", [
+    ({"shifts": (0.295,)}, "metadata shift_command_s"),            # inside the recording, not the window
+    ({"shifts": (0.1, 0.2)}, "metadata shift_command_s"),          # one more than the scenario has
+    ({"load": 1e12}, "metadata load_torque_Nm"),
+    ({"extra": {"speed_latency_s": "inf"}}, "metadata speed_latency_s"),
+    ({"extra": {"torque_latency_s": "-0.001"}}, "metadata torque_latency_s"),
+    ({"extra": {"speed_latency_s": "5"}}, "metadata speed_latency_s"),   # longer than the recording
+    ({"duration_s": 0.5}, "time_s"),                                # longer than the scenario's 0.3 s
+    ({"start_rpm": 0.0}, "column input_speed_rpm"),                 # at rest, the scenario is steady
+])
+def test_inconsistent_metadata_is_one_line_bad_input(tmp_path, scenario, kwargs, field):
+    with pytest.raises(TwinInputError) as info:
+        experiment(scenario, _recording(tmp_path, **kwargs))
+    assert info.value.field == field, str(info.value)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("0_5", "expected a number"),      # float() would read 5
+    ("1,5", "decimal comma"),      # a decimal comma splits the field
+])
+def test_number_syntax_a_csv_reader_refuses(tmp_path, scenario, text, needle):
+    path = _recording(tmp_path)
+    lines = path.read_text().splitlines()
+    header = next(i for i, ln in enumerate(lines) if ln.startswith("time_s"))
+    fields = lines[header + 3].split(",")
+    fields[2] = text
+    lines[header + 3] = ",".join(fields)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(TwinInputError) as info:
+        experiment(scenario, path)
+    assert needle in str(info.value), str(info.value)
+
+
+def test_semicolon_separated_file_says_so(tmp_path, scenario):
+    path = _recording(tmp_path)
+    lines = [ln if ln.startswith("#") else ln.replace(",", ";") for ln in path.read_text().splitlines()]
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(TwinInputError) as info:
+        experiment(scenario, path)
+    assert "semicolons" in str(info.value)
