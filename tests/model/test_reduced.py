@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from twin.model.mjcompat import full_mass_matrix
 from twin.model.mjcf import build_xml
 from twin.model.reduced import (
     build_willis,
@@ -147,8 +148,7 @@ def test_mass_matrix_matches_mujoco(layout, reduced):
     m = _compiled(layout)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
-    full = np.zeros((m.nv, m.nv))
-    mujoco.mj_fullM(m, d, full)
+    full = full_mass_matrix(m, d)
     dof = [m.jnt_dofadr[m.joint(c).id] for c in reduced.coords]
     np.testing.assert_allclose(full[np.ix_(dof, dof)], reduced.M, rtol=1e-9, atol=1e-15)
 
