@@ -1,0 +1,168 @@
+"""The measurement chain between the twin and a recording, estimated as nuisance in every model.
+
+A real rig does not read the twin's shaft speeds and motor torque as they are: each channel passes
+a sensor with its own latency, an anti-alias or averaging filter, a gain error and an offset. The
+diagnosis models each channel as
+
+    y_rec(t) = (1 + gain) * F_tau[y_twin](t - delay) + offset
+
+with F_tau a first-order low-pass of time constant ``filter_s`` (exact discretisation on the twin's
+own time grid), and estimates (delay, filter, gain, offset) per channel with Gaussian priors: what
+the recording documents (``speed_latency_s``, ``torque_latency_s``, ``speed_filter_s``,
+``torque_filter_s``) where it does, a broad prior where it does not. None of these is missing
+physics; what they cannot absorb is.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.signal import lfilter
+
+SENSOR_PARAMS = ("delay_s", "filter_s", "gain", "offset")
+
+# Priors (1 sigma) where the recording documents nothing, and how far a documented value is trusted.
+BROAD_DELAY_S = 0.005            # 5 ms: bus and DAQ latencies seen on rigs are a few ms
+BROAD_FILTER_S = 0.005           # 5 ms: anti-alias filters of 1 kHz DAQs are faster than this
+DOCUMENTED_DELAY_S = 0.0005      # a documented latency, to within 0.5 ms
+DOCUMENTED_FILTER_REL = 0.2      # a documented filter time constant, to within 20%
+GAIN_SIGMA = 0.02                # 2%: a calibrated speed or torque sensor
+OFFSET_SIGMA = {"rpm": 1.0, "Nm": 0.05}   # per unit: an encoder has no offset to speak of; a torque
+                                          # sensor drifts by a few hundredths of a N m on a small rig
+MAX_DELAY_S = 0.05
+MAX_FILTER_S = 0.05
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorPrior:
+    """Gaussian prior of one channel's sensor parameters (means and sigmas)."""
+
+    delay_s: float
+    delay_sigma_s: float
+    filter_s: float
+    filter_sigma_s: float
+    gain_sigma: float = GAIN_SIGMA
+    offset_sigma: float
+    documented: bool = False
+
+    def mean(self) -> np.ndarray:
+        return np.array([self.delay_s, self.filter_s, 0.0, 0.0])
+
+    def sigma(self) -> np.ndarray:
+        return np.array([self.delay_sigma_s, self.filter_sigma_s, self.gain_sigma, self.offset_sigma])
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorFit:
+    """One channel's estimated sensor: values, 1-sigma uncertainties and the prior they came from."""
+
+    channel: str
+    values: dict
+    std: dict
+    prior: SensorPrior
+
+    def to_json(self) -> dict:
+        return {"values": dict(self.values), "std": dict(self.std),
+                "prior_mean": dict(zip(SENSOR_PARAMS, map(float, self.prior.mean()))),
+                "prior_sigma": dict(zip(SENSOR_PARAMS, map(float, self.prior.sigma()))),
+                "documented": self.prior.documented}
+
+
+def channel_unit(channel: str) -> str:
+    return "rpm" if channel.endswith("_rpm") else "Nm"
+
+
+def prior_for(channel: str, extra: dict, sample_period_s: float) -> SensorPrior:
+    """The prior of a channel's sensor from what the recording documents (``extra`` metadata).
+
+    An encoder speed is the angle difference over the last sample period, so it reads the speed
+    half a period late on top of any latency."""
+    kind = "speed" if channel.endswith("_rpm") else "torque"
+    base = sample_period_s / 2 if kind == "speed" else 0.0
+    latency = extra.get(f"{kind}_latency_s")
+    filt = extra.get(f"{kind}_filter_s")
+    documented = latency is not None or filt is not None
+    delay, delay_sd = (base + float(latency), DOCUMENTED_DELAY_S) if latency is not None else (base, BROAD_DELAY_S)
+    if filt is not None:
+        f = float(filt)
+        f_mean, f_sd = f, max(DOCUMENTED_FILTER_REL * f, 1e-5)
+    else:
+        f_mean, f_sd = 0.0, BROAD_FILTER_S
+    return SensorPrior(delay_s=delay, delay_sigma_s=delay_sd, filter_s=f_mean, filter_sigma_s=f_sd,
+                       offset_sigma=OFFSET_SIGMA[channel_unit(channel)], documented=documented)
+
+
+def low_pass(y: np.ndarray, h: float, tau: float) -> np.ndarray:
+    """First-order low-pass of time constant tau on a uniform grid of step h (exact for a
+    piecewise-constant input), started at rest on the first value."""
+    if tau <= 0:
+        return y
+    a = math.exp(-h / tau)
+    out, _ = lfilter([1.0 - a], [1.0, -a], y, zi=[a * y[0]])
+    return out
+
+
+def observe(t_fine: np.ndarray, y_fine: np.ndarray, t_rec: np.ndarray, p) -> np.ndarray:
+    """The channel the sensor with parameters p = (delay, filter, gain, offset) reads at t_rec."""
+    delay, tau, gain, offset = p
+    h = float(t_fine[1] - t_fine[0])
+    y = low_pass(np.asarray(y_fine, dtype=float), h, max(tau, 0.0))
+    return (1.0 + gain) * np.interp(t_rec - delay, t_fine, y) + offset
+
+
+def fit_sensor(channel: str, t_fine: np.ndarray, y_fine: np.ndarray, t_rec: np.ndarray, y_rec: np.ndarray,
+               sigma: np.ndarray | float, prior: SensorPrior, *, start=None) -> tuple[SensorFit, np.ndarray, np.ndarray]:
+    """Estimate one channel's sensor by least squares with its prior: (fit, normalized residual
+    (y_rec - observed) / sigma, normalized prior residual). ``sigma`` may vary over the samples."""
+    mean, sd = prior.mean(), prior.sigma()
+    sigma = np.broadcast_to(np.asarray(sigma, dtype=float), y_rec.shape)
+
+    def fun(p):
+        r = (y_rec - observe(t_fine, y_fine, t_rec, p)) / sigma
+        return np.concatenate([r, (p - mean) / sd])
+
+    lo = np.array([0.0, 0.0, -0.5, -np.inf])
+    hi = np.array([MAX_DELAY_S, MAX_FILTER_S, 0.5, np.inf])
+    # start off the bounds: a filter started at exactly 0 would see no gradient on one side
+    p0 = mean.copy() if start is None else np.asarray(start, dtype=float).copy()
+    p0[1] = max(p0[1], 0.25 * prior.filter_sigma_s)
+    p0 = np.clip(p0, lo + [1e-6, 1e-6, 0, 0], hi - [1e-6, 1e-6, 0, 0])
+    steps = np.array([1e-5, 1e-5, 1e-4, 1e-3 * prior.offset_sigma])   # absolute: s, s, 1, channel unit
+
+    def jac(p):
+        f0 = fun(p)
+        cols = []
+        for i in range(4):
+            q = p.copy()
+            q[i] = q[i] + steps[i] if q[i] + steps[i] <= hi[i] else q[i] - steps[i]
+            cols.append((fun(q) - f0) / (q[i] - p[i]))
+        return np.column_stack(cols)
+
+    sol = least_squares(fun, p0, jac=jac, bounds=(lo, hi), x_scale=sd, max_nfev=40)
+    n = len(y_rec)
+    std = {}
+    try:
+        cov = np.linalg.pinv(sol.jac.T @ sol.jac)
+        std = {k: float(math.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(SENSOR_PARAMS)}
+    except (np.linalg.LinAlgError, ValueError):
+        std = {k: float("nan") for k in SENSOR_PARAMS}
+    fit = SensorFit(channel=channel, values=dict(zip(SENSOR_PARAMS, map(float, sol.x))), std=std, prior=prior)
+    return fit, sol.fun[:n], sol.fun[n:]
+
+
+def sensor_findings(fits: dict[str, SensorFit], *, sigmas: float = 3.0) -> list[str]:
+    """Sensor parameters more than ``sigmas`` prior sigmas from their prior mean, in words."""
+    out = []
+    for ch, f in fits.items():
+        mean, sd = f.prior.mean(), f.prior.sigma()
+        for i, k in enumerate(SENSOR_PARAMS):
+            z = (f.values[k] - mean[i]) / sd[i]
+            if abs(z) > sigmas:
+                unit = {"delay_s": "s", "filter_s": "s", "gain": "", "offset": channel_unit(ch).replace("Nm", "N m")}[k]
+                out.append(f"{ch} sensor {k} fits at {f.values[k]:.4g} {unit}".rstrip()
+                           + f", {abs(z):.1f} sigma from its {'documented' if f.prior.documented else 'broad'} "
+                           f"prior {mean[i]:.4g}")
+    return out
