@@ -28,7 +28,7 @@ from hypothesis import HealthCheck, assume, given, reject, settings
 from hypothesis import strategies as st
 
 from twin.cli import main
-from twin.effects.library import EFFECTS
+from twin.effects import EFFECTS
 from twin.errors import TwinInputError
 from twin.io.layouts import MODELS_DIR, load_layout
 from twin.io.recording import REQUIRED_COLUMNS, read_recording

@@ -234,7 +234,7 @@ def cmd_benchmark(args) -> int:
 
 
 def cmd_effects(args) -> int:
-    from twin.effects.library import markdown_table
+    from twin.effects import markdown_table
     from twin.io.layouts import load_layout
 
     print(markdown_table(load_layout(args.model)))

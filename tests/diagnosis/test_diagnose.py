@@ -12,7 +12,7 @@ import pytest
 from twin.cli import main
 from twin.diagnosis.stats import autocorrelation_time, locate, noise_sigma
 from twin.diagnosis.verdict import diagnose
-from twin.effects.library import EffectInstance, check_instance
+from twin.effects import EffectInstance, check_instance
 from twin.io.recording import Recording, RecordingMeta, write_recording
 from twin.io.scenario import load_scenario
 from twin.rig.testbench import record_case

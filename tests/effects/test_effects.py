@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 from conftest import make_spec
 
-from twin.effects.library import (
+from twin.effects import (
     EFFECTS,
     EffectInstance,
-    _reflected_inertia,
     apply_effects,
     check_instance,
     measure,
     parse_effects_table,
     variants,
 )
+from twin.effects.base import reflected_inertia as _reflected_inertia
 from twin.errors import TwinInputError
 from twin.model.reduced import build_reduced
 from twin.sim.run import run, steady_state

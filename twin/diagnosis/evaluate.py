@@ -9,7 +9,7 @@ import numpy as np
 
 from twin.diagnosis.experiment import Experiment, experiment
 from twin.diagnosis.params import nuisance_for, with_nuisance
-from twin.effects.library import EffectInstance, apply_effects, check_instance, measure
+from twin.effects import EffectInstance, apply_effects, check_instance, measure
 from twin.errors import TwinRunError
 from twin.io.scenario import load_scenario
 from twin.sim.run import run

@@ -11,7 +11,7 @@ import numpy as np
 
 from twin.diagnosis.rules import NUISANCE_TOLERANCE
 from twin.diagnosis.stats import Stats
-from twin.effects.library import EFFECTS, EffectInstance, check_instance
+from twin.effects import EFFECTS, EffectInstance, check_instance
 from twin.sim.spec import RunSpec
 
 

@@ -18,7 +18,7 @@ from twin.diagnosis.params import (
 )
 from twin.diagnosis.rules import CALIBRATION_GN_STEPS
 from twin.diagnosis.stats import Stats, effective_bic, noise_sigma, residuals
-from twin.effects.library import EFFECTS, EffectInstance, check_instance, variants
+from twin.effects import EFFECTS, EffectInstance, check_instance, variants
 from twin.io.scenario import Scenario
 
 

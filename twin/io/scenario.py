@@ -196,7 +196,7 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
                    clutch_model=clutch_model, start=start, shifts=tuple(shifts), preroll_s=preroll)
     effects = ()
     if "effects" in raw:
-        from twin.effects.library import apply_effects, parse_effects_table
+        from twin.effects import apply_effects, parse_effects_table
         effects = parse_effects_table(raw["effects"], layout, where)
         spec = apply_effects(spec, effects)
     if start == "steady":

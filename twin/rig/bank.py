@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.effects.library import EffectInstance, check_instance
+from twin.effects import EffectInstance, check_instance
 from twin.io.recording import Recording, RecordingMeta, write_recording
 from twin.io.scenario import Scenario
 from twin.rig.testbench import SensorChain, Tolerances, record_case

@@ -20,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
-from twin.effects.library import (
+from twin.effects import (
     EFFECTS,
     EffectInstance,
     apply_effects,
