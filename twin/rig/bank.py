@@ -8,45 +8,39 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.effects import EffectInstance, check_instance
+from twin.effects import (
+    EFFECTS,
+    EffectInstance,
+    bearing_friction,
+    check_instance,
+    clutch_drag,
+    clutch_lag,
+    inertia_error,
+    load_viscous,
+    sensor_delay,
+    shaft_compliance,
+    velocity_jump,
+)
 from twin.io.recording import Recording, RecordingMeta, write_recording
 from twin.io.scenario import Scenario
 from twin.rig.testbench import SensorChain, Tolerances, record_case
 from twin.sim.spec import Ripple
 
 # ----- the benchmark bank -------------------------------------------------------------------------
-# Amplitudes from about the noise level to clearly visible, per effect (options, values).
-BANK_SINGLE: dict[str, list[tuple[dict, dict]]] = {
-    "velocity_jump": [({}, {"event_interval_s": 0.08}), ({}, {"event_interval_s": 0.03}),
-                      ({}, {"event_interval_s": 0.005})],
-    "shaft_compliance": [({"side": "input"}, {"stiffness_Nm_per_rad": 500.0, "damping_ratio": 0.2}),
-                         ({"side": "input"}, {"stiffness_Nm_per_rad": 150.0, "damping_ratio": 0.05}),
-                         ({"side": "output"}, {"stiffness_Nm_per_rad": 50.0, "damping_ratio": 0.05})],
-    "backlash": [({"side": "input"}, {"dead_band_rad": 2e-4}), ({"side": "output"}, {"dead_band_rad": 0.003}),
-                 ({"side": "input"}, {"dead_band_rad": 0.02})],
-    "clutch_drag": [({}, {"drag_Nms_per_rad": 0.004}), ({}, {"drag_Nms_per_rad": 0.02}),
-                    ({}, {"drag_Nms_per_rad": 0.1})],
-    "clutch_lag": [({}, {"delay_s": 0.0005, "ramp_s": 0.0}), ({}, {"delay_s": 0.003, "ramp_s": 0.0}),
-                   ({}, {"delay_s": 0.01, "ramp_s": 0.02})],
-    "bearing_friction": [({"member": "input"}, {"torque_Nm": 0.02}), ({"member": "output"}, {"torque_Nm": 0.1}),
-                         ({"member": "input"}, {"torque_Nm": 0.5})],
-    "inertia_error": [({"member": "sun"}, {"factor": 1.1}), ({"member": "ring1"}, {"factor": 1.5}),
-                      ({"member": "carrier"}, {"factor": 1.1})],
-    "load_viscous": [({}, {"c_Nms_per_rad": 0.002}), ({}, {"c_Nms_per_rad": 0.02}), ({}, {"c_Nms_per_rad": 0.1})],
-    "sensor_delay": [({"channel": "output_speed_rpm"}, {"delay_s": 0.001}),
-                     ({"channel": "input_speed_rpm"}, {"delay_s": 0.005}),
-                     ({"channel": "input_speed_rpm"}, {"delay_s": 0.02})],
-}
+# Single effects: each effect's own bank levels (Effect.bank_levels), from about the noise level to
+# clearly visible, named by these levels.
+LEVELS = ("low", "mid", "high")
 
 
+# Two-effect cases: (effect id, options, values) each.
 BANK_PAIRS = [
-    [("clutch_drag", {}, {"drag_Nms_per_rad": 0.03}), ("load_viscous", {}, {"c_Nms_per_rad": 0.05})],
-    [("velocity_jump", {}, {"event_interval_s": 0.01}), ("sensor_delay", {"channel": "input_speed_rpm"},
-                                                          {"delay_s": 0.01})],
-    [("bearing_friction", {"member": "output"}, {"torque_Nm": 0.2}), ("clutch_lag", {}, {"delay_s": 0.02,
-                                                                                         "ramp_s": 0.0})],
-    [("shaft_compliance", {"side": "input"}, {"stiffness_Nm_per_rad": 60.0, "damping_ratio": 0.05}),
-     ("inertia_error", {"member": "ring2"}, {"factor": 1.5})],
+    [(clutch_drag.EFFECT.id, {}, {"drag_Nms_per_rad": 0.03}), (load_viscous.EFFECT.id, {}, {"c_Nms_per_rad": 0.05})],
+    [(velocity_jump.EFFECT.id, {}, {"event_interval_s": 0.01}),
+     (sensor_delay.EFFECT.id, {"channel": "input_speed_rpm"}, {"delay_s": 0.01})],
+    [(bearing_friction.EFFECT.id, {"member": "output"}, {"torque_Nm": 0.2}),
+     (clutch_lag.EFFECT.id, {}, {"delay_s": 0.02, "ramp_s": 0.0})],
+    [(shaft_compliance.EFFECT.id, {"side": "input"}, {"stiffness_Nm_per_rad": 60.0, "damping_ratio": 0.05}),
+     (inertia_error.EFFECT.id, {"member": "ring2"}, {"factor": 1.5})],
 ]
 
 
@@ -62,10 +56,11 @@ VALIDATION_CONDITIONS = ({"load_torque_Nm": 1.6}, {"set_speed_rpm": 220.0})
 def bank_plan(layout) -> list[dict]:
     """The cases of the bank, in a fixed order (the ids given to them are opaque)."""
     plan = []
-    for eid, amps in BANK_SINGLE.items():
-        for level, (opts, vals) in zip(("low", "mid", "high"), amps):
+    for eid, effect in EFFECTS.items():
+        for level, case in zip(LEVELS, effect.bank_levels):
             plan.append({"kind": "single", "level": level,
-                         "effects": [check_instance(EffectInstance(eid, vals, opts), layout, "bank", eid)]})
+                         "effects": [check_instance(EffectInstance(eid, case.values, case.options), layout, "bank",
+                                                    eid)]})
     for pair in BANK_PAIRS:
         plan.append({"kind": "pair", "level": "mid",
                      "effects": [check_instance(EffectInstance(e, v, o), layout, "bank", e) for e, o, v in pair]})

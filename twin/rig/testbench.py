@@ -24,6 +24,7 @@ from twin.effects import (
     EFFECTS,
     EffectInstance,
     apply_effects,
+    channel_delays,
     check_instance,
     measure,
 )
@@ -109,9 +110,9 @@ def sense(result, effects: Sequence[EffectInstance], chain: SensorChain, rng: np
     ts = np.arange(n) / chain.sample_rate_hz + t0
     lat_speed = chain.speed_latency_s + rng.uniform(-chain.latency_jitter_s, chain.latency_jitter_s)
     lat_torque = chain.torque_latency_s + rng.uniform(-chain.latency_jitter_s, chain.latency_jitter_s)
-    truth = measure(result, effects)   # includes any sensor_delay effect
+    truth = measure(result, effects)   # includes the effects' delays of measured channels
     h = result.h
-    extra_delay = {i.options["channel"]: i.values["delay_s"] for i in effects if i.id == "sensor_delay"}
+    extra_delay = channel_delays(effects)   # on the encoders' latency, before quantization
     out = {}
     for name, joint_speed in (("input_speed_rpm", result.drive_speed), ("output_speed_rpm", result.load_speed)):
         lat = lat_speed + extra_delay.get(name, 0.0)
