@@ -13,6 +13,7 @@ import statistics
 import time
 from pathlib import Path
 
+from twin.diagnosis.params import free_params
 from twin.diagnosis.verdict import diagnose
 from twin.io.scenario import load_scenario
 
@@ -39,9 +40,10 @@ def _param_errors(result: dict, answer: dict) -> list[float]:
         return []
     truth = answer["effects"][0]["values"]
     fitted = result["chosen_params"]
+    free = free_params(answer["effects"][0]["id"])   # the parameters held in a fit are not scored
     out = []
     for k, v in truth.items():
-        if k in fitted and isinstance(fitted[k], float) and k != "rotor_fraction" and v != 0:
+        if k in fitted and isinstance(fitted[k], float) and k in free and v != 0:
             out.append(abs(fitted[k] - v) / abs(v))
     return out
 

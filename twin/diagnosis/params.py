@@ -113,8 +113,9 @@ def effects_builder(variants_, free, fixed, layout):
 
 
 def free_params(eid: str) -> list[str]:
-    """Fitted parameters of an effect (the rotor share of a compliant shaft is held at 0.5)."""
-    return [p.name for p in EFFECTS[eid].params if p.name != "rotor_fraction"]
+    """Fitted parameters of an effect (the others are held at their value, e.g. the rotor share
+    of a compliant shaft)."""
+    return list(EFFECTS[eid].fit_params)
 
 
 def screening_grid(eid: str) -> list[dict]:

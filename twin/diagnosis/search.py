@@ -131,7 +131,7 @@ class Diagnosis:
 
     def _taken(self, variants_) -> list[int]:
         """Calibration parameters an effect takes over (it changes them itself, with no prior)."""
-        taken = {f"inertia:{opts['member']}" for eid, opts in variants_ if eid == "inertia_error"}
+        taken = {name for eid, opts in variants_ for name in EFFECTS[eid].replaces_nuisance(opts)}
         return [i for i, n in enumerate(self.nuis.names) if n in taken]
 
     def _project(self, r_sim: np.ndarray, taken: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -225,8 +225,11 @@ class Diagnosis:
             for opts in variants(eff, self.layout):
                 taken = self._taken([(eid, opts)])
                 grid = screening_grid(eid)
-                if eid == "inertia_error":   # start where the calibration put that member's inertia
-                    grid = grid + [{"factor": float(np.clip(1 + self.x_cal[taken[0]], 0.5, 2.0))}]
+                # an effect on calibration parameters also starts where the calibration put them
+                start = eff.values_from_nuisance([self.x_cal[self.nuis.names.index(n)]
+                                                  for n in eff.replaces_nuisance(opts)])
+                if start is not None:
+                    grid = grid + [start]
                 for vals in grid:
                     inst = check_instance(EffectInstance(eid, vals, opts), self.layout, "diagnosis", eid)
                     jobs.append((eid, opts, vals, inst, taken))

@@ -47,6 +47,7 @@ from twin.diagnosis.rules import (
 )
 from twin.diagnosis.search import Diagnosis
 from twin.diagnosis.stats import channel_tau, locate, noise_sigma, residuals
+from twin.effects import EFFECTS
 from twin.io.scenario import Scenario
 
 
@@ -60,18 +61,9 @@ def _describe_residual(windows: list[dict]) -> str:
     return "; ".join(parts)
 
 
-# What separates two effects that fit equally well: a change of condition one depends on.
-_DEPENDS = {
-    "clutch_drag": "the slip speed of the open clutch (another set speed)",
-    "load_viscous": "the output speed (another set speed)",
-    "bearing_friction": "only the direction of rotation (another load, at the same speed)",
-    "inertia_error": "accelerations (a set-speed step in steady gear)",
-    "shaft_compliance": "the transmitted torque's frequency content (a torque step in steady gear)",
-    "backlash": "torque reversals (a load step through zero)",
-    "clutch_lag": "the clutch command (a shift with another capacity or a staged engagement)",
-    "velocity_jump": "the clutch engagement (a shift with another capacity)",
-    "sensor_delay": "timing only (an external trigger on both channels)",
-}
+def _depends(eid: str) -> str:
+    """What separates two effects that fit equally well: a change of condition one depends on."""
+    return EFFECTS[eid].separated_by if eid in EFFECTS else "?"
 
 
 def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: int = 2,
@@ -171,7 +163,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
             a, b = chosen.effects[0].id, other.effects[0].id
             tie_note = (f"{chosen.label} and {other.label} fit this recording equally well "
                         f"(BIC difference {other.stats.bic_eff - chosen.stats.bic_eff:.1f}); {a} depends on "
-                        f"{_DEPENDS.get(a, '?')}, {b} on {_DEPENDS.get(b, '?')}: a recording that varies that "
+                        f"{_depends(a)}, {b} on {_depends(b)}: a recording that varies that "
                         f"would separate them")
 
         def rms(r):
