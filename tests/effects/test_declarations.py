@@ -12,7 +12,14 @@ from conftest import make_spec
 
 import twin.effects
 from twin.diagnosis.params import free_params, nuisance_for, screening_grid
-from twin.effects import CHANNELS, EFFECTS, MODULES, EffectInstance, check_instance, variants
+from twin.effects import (
+    CHANNELS,
+    EFFECTS,
+    MODULES,
+    EffectInstance,
+    check_instance,
+    variants,
+)
 from twin.effects.base import no_physics
 from twin.rig.bank import BANK_PAIRS, LEVELS, bank_plan
 

@@ -10,8 +10,8 @@ measured channel and whether it overlaps a calibration parameter of the diagnosi
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Callable, Mapping, Sequence
 
 from twin.model.mjcf import Coupling
 
@@ -57,18 +57,23 @@ def no_physics(spec, values, options):
 
 @dataclass(frozen=True, kw_only=True)
 class Effect:
+    """One effect, as its module declares it.
+
+    ``options`` maps each option to its allowed values (an empty tuple: the layout's members).
+    ``separated_by`` is the change of test conditions the effect depends on, which separates it
+    from an effect that fits a recording equally well. ``bank_levels`` are the bank's cases of it
+    alone, faint to strong. ``delays`` gives the extra latency it puts on measured channels;
+    ``nuisance`` the calibration parameters of the diagnosis it changes itself."""
+
     id: str
     description: str                       # one line, physical
     built_as: str                          # one line: how the twin builds it (``twin effects``)
     params: tuple[EffectParam, ...]
-    options: Mapping[str, tuple[str, ...]] = field(default_factory=dict)   # option -> allowed values
-    #   (an empty tuple: the layout's members)
+    options: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     apply: Callable = field(repr=False, default=no_physics)   # (spec, values, options) -> spec
-    separated_by: str                      # the change of test conditions it depends on, which
-    #   separates it from an effect that fits a recording equally well
-    bank_levels: tuple[BankLevel, ...]     # the bank's single-effect cases, faint to strong
-    delays: Callable | None = field(repr=False, default=None)   # (values, options) -> {channel: s}:
-    #   the extra latency it puts on measured channels
+    separated_by: str
+    bank_levels: tuple[BankLevel, ...]
+    delays: Callable | None = field(repr=False, default=None)   # (values, options) -> {channel: s}
     nuisance: NuisanceOverlap | None = field(repr=False, default=None)
 
     def param(self, name: str) -> EffectParam:

@@ -7,7 +7,13 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from twin.effects.base import BankLevel, Effect, EffectParam, NuisanceOverlap, member_inertia_params
+from twin.effects.base import (
+    BankLevel,
+    Effect,
+    EffectParam,
+    NuisanceOverlap,
+    member_inertia_params,
+)
 
 FACTOR = EffectParam("factor", "1", 1.2, 0.5, 2.0, "actual over nominal inertia", grid=(0.85, 0.93, 1.08, 1.2, 1.5))
 

@@ -4,9 +4,9 @@ with instances of them: checking, parsing, applying, measuring, listing."""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping, Sequence
 
 import numpy as np
 
