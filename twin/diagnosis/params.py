@@ -82,7 +82,7 @@ class Fit:
     x_nuis: np.ndarray
     residual: np.ndarray
     prior: np.ndarray
-    param_std: dict
+    param_std: dict                  # (effect index, parameter name) -> 1 sigma of a fitted parameter
     stats: Stats | None = None
 
     def params_json(self) -> dict:
@@ -91,8 +91,8 @@ class Fit:
             key = e.label() if len(self.effects) > 1 else None
             vals = {k: v for k, v in e.values.items()}
             for (j, name) in self.free:
-                if j == i and name in self.param_std:
-                    vals[f"{name}_std"] = self.param_std[name]
+                if j == i and (j, name) in self.param_std:
+                    vals[f"{name}_std"] = self.param_std[(j, name)]
             if key:
                 out[key] = {"options": dict(e.options), **vals}
             else:

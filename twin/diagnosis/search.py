@@ -213,7 +213,7 @@ class Diagnosis:
             for j, (i, name) in enumerate(free):
                 p = EFFECTS[variants_[i][0]].param(name)
                 sd = math.sqrt(max(cov[j, j], 0.0))
-                std[name] = float(effects[i].values[name] * math.log(10) * sd) if p.log else float(sd)
+                std[(i, name)] = float(effects[i].values[name] * math.log(10) * sd) if p.log else float(sd)
         except (np.linalg.LinAlgError, ValueError):
             pass
         return Fit("+".join(e.label() for e in effects), effects, free, x, r, prior, std)
