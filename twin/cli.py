@@ -208,15 +208,16 @@ def cmd_diagnose(args) -> int:
 
     scenario = load_scenario(args.scenario)
     result, arrays = diagnose(scenario, args.recording, validate_path=args.validate, jobs=args.jobs, drive=args.drive)
+    summary = result.to_json()
     figures = {"diagnosis_overlay.png": plots.plot_diagnosis_overlay(arrays, f"{Path(args.recording).name}: "
-                                                                             f"verdict {result['verdict']}"),
-               "diagnosis_residuals.png": plots.plot_diagnosis_residuals(arrays, result["mismatch"])}
+                                                                             f"verdict {summary['verdict']}"),
+               "diagnosis_residuals.png": plots.plot_diagnosis_residuals(arrays, summary["mismatch"])}
     with staged_output(Path(args.out)) as tmp:
-        write_json(tmp / "diagnosis.json", result)
-        (tmp / "report.md").write_text(report_markdown(result))
+        write_json(tmp / "diagnosis.json", summary)
+        (tmp / "report.md").write_text(report_markdown(summary))
         for name, fig in figures.items():
             fig.savefig(tmp / name, dpi=110)
-    print(f"verdict: {result['verdict']} ({result['wall_time_s']:.1f} s); wrote {args.out}/diagnosis.json, "
+    print(f"verdict: {summary['verdict']} ({result.wall_time_s:.1f} s); wrote {args.out}/diagnosis.json, "
           f"report.md and {len(figures)} plots")
     return 0
 

@@ -93,7 +93,7 @@ def _diagnosis(jobs: int) -> dict:
         t0 = time.perf_counter()
         out = diagnose(scenario, case / "recording.csv", jobs=jobs)
         wall = time.perf_counter() - t0
-    result = out[0] if isinstance(out, tuple) else out
+    result = out[0].to_json()
     return {"diagnosis_wall_s": wall, "diagnosis_jobs": jobs, "diagnosis_verdict": result.get("verdict"),
             "diagnosis_simulations": result.get("simulations"), "bank_one_case_wall_s": bank_wall}
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from twin.cli import main
+from twin.diagnosis.result import VerdictKind
 from twin.diagnosis.stats import autocorrelation_time, locate, noise_sigma
 from twin.diagnosis.verdict import diagnose
 from twin.effects.library import EffectInstance, check_instance
@@ -121,7 +122,8 @@ def test_no_effect_recording_gives_none(tmp_path):
     scenario = load_scenario("bench_base")
     path, _ = _recording(tmp_path, scenario, [], seed=11)
     result, _ = diagnose(scenario, path, jobs=2)
-    assert result["verdict"] == "none", result["candidates"][:3]
+    assert result.verdict.kind is VerdictKind.NONE, result.candidates[:3]
+    assert result.to_json()["verdict"] == "none"
 
 
 @pytest.mark.slow
@@ -132,13 +134,16 @@ def test_drag_is_named_and_fitted(tmp_path):
     layout = scenario.layout
     eff = check_instance(EffectInstance("clutch_drag", {"drag_Nms_per_rad": 0.02}), layout, "t", "e")
     path, _ = _recording(tmp_path, scenario, [eff], seed=12)
-    rec, _, rig = record_case(scenario, [eff], seed=13)
+    _, _, rig = record_case(scenario, [eff], seed=13)
     val_rec, _, _ = record_case(scenario, [eff], seed=14, rig=rig, conditions={"load_torque_Nm": 1.6})
     write_recording(tmp_path / "val.csv", val_rec)
     result, _ = diagnose(scenario, path, validate_path=tmp_path / "val.csv", jobs=2)
-    assert result["verdict"] == "clutch_drag", result["candidates"][:3]
-    fitted = result["chosen_params"]
-    assert abs(fitted["drag_Nms_per_rad"] - 0.02) < 3 * fitted["drag_Nms_per_rad_std"] + 1e-3
-    v = result["validation"]
-    assert v["rms_after"]["input_torque_Nm"] < v["rms_before"]["input_torque_Nm"]
-    assert math.isfinite(result["wall_time_s"])
+    assert result.verdict.kind is VerdictKind.EFFECTS and result.verdict.label == "clutch_drag", result.candidates[:3]
+    (drag,) = result.chosen.effects
+    p = drag.param("drag_Nms_per_rad")
+    assert abs(p.value - 0.02) < 3 * p.std + 1e-3 and p.unit == "N m s/rad"
+    v = result.validation
+    assert v.file_name == "val.csv" and v.rms_after["input_torque_Nm"] < v.rms_before["input_torque_Nm"]
+    assert math.isfinite(result.wall_time_s)
+    d = result.to_json()
+    assert d["verdict"] == "clutch_drag" and d["chosen_params"]["drag_Nms_per_rad_std"] == p.std

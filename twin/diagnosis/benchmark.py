@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import json
 import statistics
-import time
 from pathlib import Path
 
+from twin.diagnosis.result import DiagnosisResult, VerdictKind, reduction
 from twin.diagnosis.verdict import diagnose
 from twin.io.scenario import load_scenario
 
@@ -27,28 +27,31 @@ def _truth_label(answer: dict) -> str:
     return "+".join(sorted(e["id"] for e in answer["effects"]))
 
 
-def _verdict_ids(verdict: str) -> str:
-    if verdict in ("none", "unexplained"):
-        return verdict
-    return "+".join(sorted(v.split("[")[0] for v in verdict.split("+")))
+def _verdict_ids(result: DiagnosisResult) -> str:
+    """The verdict as the truth labels read it: ``none``, ``unexplained`` or the sorted effect ids."""
+    v = result.verdict
+    if v.kind in (VerdictKind.NONE, VerdictKind.UNEXPLAINED):
+        return v.kind.value
+    return "+".join(v.ids)
 
 
-def _param_errors(result: dict, answer: dict) -> list[float]:
+def _param_errors(result: DiagnosisResult, answer: dict) -> list[float]:
     """Relative error of every fitted parameter of a correctly named single effect."""
-    if answer["kind"] != "single" or _verdict_ids(result["verdict"]) != _truth_label(answer):
+    if answer["kind"] != "single" or _verdict_ids(result) != _truth_label(answer):
         return []
     truth = answer["effects"][0]["values"]
-    fitted = result["chosen_params"]
+    (fitted,) = result.chosen.effects
     out = []
-    for k, v in truth.items():
-        if k in fitted and isinstance(fitted[k], float) and k != "rotor_fraction" and v != 0:
-            out.append(abs(fitted[k] - v) / abs(v))
+    for p in fitted.params:
+        v = truth.get(p.name)
+        if v is not None and not p.fixed and v != 0:
+            out.append(abs(p.value - v) / abs(v))
     return out
 
 
 def _reduction(before: dict, after: dict) -> float:
     """Mean over channels of the fractional RMS reduction."""
-    return statistics.mean(1 - after[c] / before[c] for c in before if before[c] > 0)
+    return statistics.mean(reduction(before, after).values())
 
 
 def run_benchmark(bank_dir: Path, answers_file: Path, *, limit: int | None = None, jobs: int = 2,
@@ -63,11 +66,9 @@ def run_benchmark(bank_dir: Path, answers_file: Path, *, limit: int | None = Non
     results = {}
     for folder in cases:
         scenario = load_scenario(folder / "scenario.toml")
-        t0 = time.perf_counter()
         res, _ = diagnose(scenario, folder / "recording.csv", validate_path=folder / "validation.csv", jobs=jobs)
-        res["wall_time_s"] = time.perf_counter() - t0
         results[folder.name] = res
-        progress(f"{folder.name}: {res['verdict']} ({res['wall_time_s']:.1f} s)")
+        progress(f"{folder.name}: {res.verdict.label} ({res.wall_time_s:.1f} s)")
     try:
         answers = json.loads(Path(answers_file).read_text())["cases"]   # opened only now, to score
     except (ValueError, KeyError, TypeError):
@@ -75,22 +76,27 @@ def run_benchmark(bank_dir: Path, answers_file: Path, *, limit: int | None = Non
     return score(results, answers)
 
 
-def score(results: dict, answers: dict) -> dict:
+def score(results: dict[str, DiagnosisResult], answers: dict) -> dict:
+    """Score diagnoses (case id -> result) against the answer key's cases (case id -> answer).
+
+    A verdict is correct when it names the truth's effect ids (options aside; an
+    ``indistinguishable`` verdict by its best model): ``none`` for a no-effect case,
+    ``unexplained`` for an out-of-library case, both ids for a pair."""
     rows = []
     for cid, res in results.items():
         a = answers[cid]
         sig = max(a["signature_sigma"].values()) if a["signature_sigma"] else 0.0
         truth = _truth_label(a)
-        got = _verdict_ids(res["verdict"])
-        val = res.get("validation", {})
+        val = res.validation
         rows.append({
             "case": cid, "kind": a["kind"], "level": a["level"], "truth": truth,
             "truth_detail": [f"{e['id']}{e['options'] or ''}" for e in a["effects"]] or truth,
-            "verdict": res["verdict"], "correct": got == truth, "signature_sigma": sig,
+            "verdict": res.verdict.label, "verdict_kind": res.verdict.kind.value,
+            "correct": _verdict_ids(res) == truth, "signature_sigma": sig,
             "param_rel_errors": _param_errors(res, a),
-            "heldout_reduction": _reduction(val["rms_before"], val["rms_after"]) if val else None,
-            "heldout_reduction_baseline": _reduction(val["rms_before"], val["rms_calibrated"]) if val else None,
-            "wall_time_s": res["wall_time_s"],
+            "heldout_reduction": _reduction(val.rms_before, val.rms_after) if val else None,
+            "heldout_reduction_baseline": _reduction(val.rms_before, val.rms_calibrated) if val else None,
+            "wall_time_s": res.wall_time_s,
         })
 
     def share(sel):

@@ -85,20 +85,6 @@ class Fit:
     param_std: dict                  # (effect index, parameter name) -> 1 sigma of a fitted parameter
     stats: Stats | None = None
 
-    def params_json(self) -> dict:
-        out = {}
-        for i, e in enumerate(self.effects):
-            key = e.label() if len(self.effects) > 1 else None
-            vals = {k: v for k, v in e.values.items()}
-            for (j, name) in self.free:
-                if j == i and (j, name) in self.param_std:
-                    vals[f"{name}_std"] = self.param_std[(j, name)]
-            if key:
-                out[key] = {"options": dict(e.options), **vals}
-            else:
-                out.update({"options": dict(e.options), **vals})
-        return out
-
 
 def effects_builder(variants_, free, fixed, layout):
     """z (the free parameters in fitting units, in ``free`` order) -> the effect instances."""

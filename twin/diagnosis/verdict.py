@@ -33,7 +33,18 @@ import numpy as np
 
 from twin.diagnosis.evaluate import simulate
 from twin.diagnosis.experiment import experiment
-from twin.diagnosis.params import Nuisance, with_nuisance
+from twin.diagnosis.params import Fit, Nuisance, with_nuisance
+from twin.diagnosis.result import (
+    CalibrationParam,
+    Candidate,
+    DiagnosisResult,
+    FittedEffect,
+    FittedParam,
+    MismatchWindow,
+    ValidationResult,
+    Verdict,
+    VerdictKind,
+)
 from twin.diagnosis.rules import (
     EVIDENCE_MIN,
     PAIR_RELATIVE,
@@ -47,6 +58,7 @@ from twin.diagnosis.rules import (
 )
 from twin.diagnosis.search import Diagnosis
 from twin.diagnosis.stats import channel_tau, locate, noise_sigma, residuals
+from twin.effects.library import EFFECTS
 from twin.io.scenario import Scenario
 
 
@@ -58,6 +70,19 @@ def _describe_residual(windows: list[dict]) -> str:
         parts.append(f"{w['channel']} {w['t_start_s']:.3f}-{w['t_end_s']:.3f} s, peak {w['peak_sigma']:.1f} sigma, "
                      f"mean {w['mean_residual']:+.2f} sigma, dominant {w['dominant_frequency_hz']:.1f} Hz")
     return "; ".join(parts)
+
+
+def _candidate(fit: Fit, base_score: float) -> Candidate:
+    """A fitted model as a result record: each effect's parameters with unit and uncertainty."""
+    effects = []
+    for i, e in enumerate(fit.effects):
+        free = {name for j, name in fit.free if j == i}
+        params = tuple(FittedParam(name=k, value=float(v), unit=EFFECTS[e.id].param(k).unit,
+                                   std=fit.param_std.get((i, k)) if k in free else None, fixed=k not in free)
+                       for k, v in e.values.items())
+        effects.append(FittedEffect(id=e.id, options=dict(e.options), params=params))
+    return Candidate(label=fit.label, effects=tuple(effects), score=base_score - fit.stats.bic_eff,
+                     bic_eff=fit.stats.bic_eff, chi2=fit.stats.chi2, n_params=fit.stats.k)
 
 
 # What separates two effects that fit equally well: a change of condition one depends on.
@@ -75,8 +100,8 @@ _DEPENDS = {
 
 
 def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: int = 2,
-             max_nfev: int = 4, drive: str = "controller") -> tuple[dict, dict]:
-    """The whole diagnosis: (what diagnosis.json holds, arrays for the plots)."""
+             max_nfev: int = 4, drive: str = "controller") -> tuple[DiagnosisResult, dict]:
+    """The whole diagnosis: (its result, whose ``to_json()`` is diagnosis.json; arrays for the plots)."""
     t_start = time.perf_counter()
     dg = Diagnosis(scenario, recording_path, jobs=jobs, max_nfev=max_nfev, drive=drive)
     try:
@@ -177,29 +202,27 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         def rms(r):
             return {c: float(np.sqrt(np.mean(r[i * n:(i + 1) * n] ** 2)) * dg.sigma[c]) for i, c in enumerate(exp.channels)}
 
-        candidates = []
-        for f in by_score:
-            candidates.append({"effect": f.label, "params": f.params_json(), "score": base_score - f.stats.bic_eff,
-                               "bic_eff": f.stats.bic_eff, "chi2": f.stats.chi2, "n_params": f.stats.k})
-        result = {
-            "scenario": str(scenario.path), "recording": str(recording_path), "drive": exp.drive,
-            "noise_sigma": dg.sigma,
-            "autocorrelation_time_samples": dg.tau,
-            "effective_samples": cal.stats.n_eff,
-            "mismatch": [{k: m[k] for k in ("channel", "t_start_s", "t_end_s", "peak_sigma")} for m in mismatch],
-            "mismatch_detail": mismatch,
-            "verdict": verdict,
-            "chosen": chosen.label,
-            "chosen_params": chosen.params_json(),
-            "chosen_score": base_score - chosen.stats.bic_eff,
-            "candidates": candidates,
-            "calibration": dict(zip(dg.nuis.names, map(float, chosen.x_nuis))),
-            "rms_before": rms(r_nom), "rms_calibrated": rms(cal.residual), "rms_after": rms(chosen.residual),
-            "remaining_mismatch": remaining,
-            "unexplained": unexplained_note,
-            "indistinguishable": tie_note,
-            "simulations": dg.ev.count,
-        }
+        candidates = {id(f): _candidate(f, base_score) for f in by_score}
+        if verdict == "unexplained":
+            kind = VerdictKind.UNEXPLAINED
+        elif chosen is cal:
+            kind = VerdictKind.NONE
+        else:
+            kind = VerdictKind.INDISTINGUISHABLE if ties else VerdictKind.EFFECTS
+        named = tuple(chosen.effects) if kind in (VerdictKind.EFFECTS, VerdictKind.INDISTINGUISHABLE) else ()
+        parts = dict(
+            scenario=str(scenario.path), recording=str(recording_path), drive=exp.drive,
+            noise_sigma=dict(dg.sigma), autocorrelation_time_samples=dict(dg.tau),
+            effective_samples=cal.stats.n_eff, samples=n * len(exp.channels), chi2_nominal=float(r_nom @ r_nom),
+            mismatch=tuple(MismatchWindow(**m) for m in mismatch),
+            verdict=Verdict(kind=kind, effects=named, tied=tuple(f.label for f in ties) if named else ()),
+            chosen=candidates[id(chosen)], candidates=tuple(candidates[id(f)] for f in by_score),
+            calibration=tuple(CalibrationParam(name=nm, value=float(x), prior_sigma=float(s), calibration_only=float(xc))
+                              for nm, x, s, xc in zip(dg.nuis.names, chosen.x_nuis, dg.nuis.sigma, cal.x_nuis)),
+            rms_before=rms(r_nom), rms_calibrated=rms(cal.residual), rms_after=rms(chosen.residual),
+            remaining_mismatch=tuple(MismatchWindow(**m) for m in remaining),
+            unexplained=unexplained_note, indistinguishable=tie_note, simulations=dg.ev.count,
+        )
         arrays = {"t": exp.recording.time_s, "recording": dict(exp.recording.channels), "nominal": sim_nom,
                   "r_before": r_nom, "r_after": chosen.residual, "sigma": dg.sigma, "channels": exp.channels}
         chosen_sims = dg.ev.many(dg._tasks([chosen.effects], [chosen.x_nuis]))
@@ -207,14 +230,14 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
     finally:
         dg.close()
 
+    validation = None
     if validate_path is not None:
-        result["validation"] = validate(scenario, validate_path, chosen.effects, dg.nuis, chosen.x_nuis, cal.x_nuis,
-                                        drive)
-    result["wall_time_s"] = time.perf_counter() - t_start
-    return result, arrays
+        validation = validate(scenario, validate_path, chosen.effects, dg.nuis, chosen.x_nuis, cal.x_nuis, drive)
+    return DiagnosisResult(**parts, validation=validation, wall_time_s=time.perf_counter() - t_start), arrays
 
 
-def validate(scenario: Scenario, path, effects, nuis: Nuisance, x_chosen, x_cal, drive="controller") -> dict:
+def validate(scenario: Scenario, path, effects, nuis: Nuisance, x_chosen, x_cal,
+             drive="controller") -> ValidationResult:
     """The fitted model applied unchanged to a held-out recording: RMS per channel before
     (nominal twin), calibrated only, and after (calibration + fitted effects)."""
     exp = experiment(scenario, path, drive)
@@ -227,5 +250,5 @@ def validate(scenario: Scenario, path, effects, nuis: Nuisance, x_chosen, x_cal,
         return {c: float(np.sqrt(np.mean(r[i * n:(i + 1) * n] ** 2)) * sigma[c]) for i, c in enumerate(exp.channels)}
 
     zero = np.zeros(len(nuis.names))
-    return {"recording": str(path), "rms_before": rms_of([], zero), "rms_calibrated": rms_of([], x_cal),
-            "rms_after": rms_of(effects, x_chosen)}
+    return ValidationResult(recording=str(path), rms_before=rms_of([], zero), rms_calibrated=rms_of([], x_cal),
+                            rms_after=rms_of(effects, x_chosen))
