@@ -214,7 +214,7 @@ def cmd_diagnose(args) -> int:
                "diagnosis_residuals.png": plots.plot_diagnosis_residuals(arrays, summary["mismatch"])}
     with staged_output(Path(args.out)) as tmp:
         write_json(tmp / "diagnosis.json", summary)
-        (tmp / "report.md").write_text(report_markdown(summary))
+        (tmp / "report.md").write_text(report_markdown(result))
         for name, fig in figures.items():
             fig.savefig(tmp / name, dpi=110)
     print(f"verdict: {summary['verdict']} ({result.wall_time_s:.1f} s); wrote {args.out}/diagnosis.json, "
