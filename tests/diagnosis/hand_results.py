@@ -38,10 +38,10 @@ def candidate(effects: tuple[FittedEffect, ...], score: float, chi2: float, base
 def result(*, kind: VerdictKind, chosen: Candidate, others: tuple[Candidate, ...] = (),
            validation: ValidationResult | None = None, tied: tuple[str, ...] = (), wall_time_s: float = 20.0,
            recording: str = "/data/rig/recording.csv", unexplained: str | None = None,
-           indistinguishable: str | None = None) -> DiagnosisResult:
-    """A whole result around a chosen model; the calibrated twin (score 0, chi-square 24000 over 18000
-    samples) is added to the candidates when the chosen model is not it."""
-    base = candidate((), 0.0, 24000.0)
+           indistinguishable: str | None = None, base_chi2: float = 24000.0) -> DiagnosisResult:
+    """A whole result around a chosen model; the calibrated twin (score 0, chi-square ``base_chi2`` over
+    18000 samples) is added to the candidates when the chosen model is not it."""
+    base = candidate((), 0.0, base_chi2)
     cands = sorted({c.label: c for c in (chosen, base, *others)}.values(), key=lambda c: c.bic_eff)
     chosen = next(c for c in cands if c.label == chosen.label)
     named = tuple(e.instance() for e in chosen.effects) if kind in (VerdictKind.EFFECTS,

@@ -117,3 +117,19 @@ def test_likelihood_ratio_in_words(delta, text):
                                                (123.0, 17.0, "s", "123 ± 17 s"), (0.5, None, "1", "0.5")])
 def test_value_with_uncertainty(v, sd, unit, text):
     assert value_pm(v, sd, unit) == text
+
+
+def test_report_says_why_a_better_scoring_pair_was_not_chosen():
+    # the pair adds 50 BIC units to the single's 1000: less than the 10% (100) a second effect must add
+    comp = fitted("shaft_compliance", {"stiffness_Nm_per_rad": 52.4, "damping_ratio": 0.087, "rotor_fraction": 0.5},
+                  options={"side": "output"}, fixed=("rotor_fraction",))
+    # (the single still leaves a chi-square of 2.5 per sample, spread evenly)
+    single = candidate((comp,), 1000.0, 45000.0)
+    pair = candidate((comp, fitted("inertia_error", {"factor": 0.94}, options={"member": "carrier"})), 1050.0, 44000.0)
+    md = report_markdown(result(kind=VerdictKind.EFFECTS, chosen=single, others=(pair,), base_chi2=90000.0,
+                                unexplained="no window exceeds the noise; reduced chi-square 2.50"))
+    assert "`shaft_compliance[output]+inertia_error[carrier]` scores higher" in md
+    assert "its second effect adds 50 BIC units, less than the 100 required" in md
+    assert "**Caveat:** the fit is not down to the noise (chi-square per sample 2.5, above 2)" in md
+    # 90000 -> 45000 of an excess of 72000 over the 18000 samples
+    assert "explains 62% of the mismatch" in md

@@ -15,7 +15,7 @@ from twin.diagnosis.result import (
     VerdictKind,
     reduction,
 )
-from twin.diagnosis.rules import EVIDENCE_MIN, TIE_MARGIN
+from twin.diagnosis.rules import EVIDENCE_MIN, PAIR_RELATIVE, TIE_MARGIN, UNEXPLAINED_CHI2
 from twin.effects.library import EFFECTS
 
 RATIO_CAP = 1e6              # likelihood ratios above this are printed as "more than 10^6"
@@ -114,10 +114,22 @@ def _evidence(result: DiagnosisResult, cand: Candidate) -> str:
         if delta > -TIE_MARGIN:
             text += f"; the next-best explanation, `{other.label}`, is {likelier(delta, 'the chosen one')}"
         else:
-            why = ("each effect of a pair must earn its place on its own" if len(other.effects) > len(cand.effects)
-                   else "the verdict rules keep the chosen one")
-            text += f"; `{other.label}` scores higher ({likelier(delta, 'the chosen one')}) but was not accepted: {why}"
+            text += (f"; `{other.label}` scores higher ({likelier(delta, 'the chosen one')}) but was not accepted: "
+                     f"{_why_not(result, other)}")
     return text + "."
+
+
+def _why_not(result: DiagnosisResult, pair: Candidate) -> str:
+    """Why a better-scoring pair was not chosen, by the verdict's pair rules."""
+    singles = [c for c in result.candidates if len(c.effects) == 1]
+    if len(pair.effects) < 2 or not singles:
+        return "the verdict rules keep the chosen one"
+    best = max(singles, key=lambda c: c.score)
+    added, needed = pair.score - best.score, max(EVIDENCE_MIN, PAIR_RELATIVE * best.score)
+    if added < needed:
+        return (f"its second effect adds {added:.0f} BIC units, less than the {needed:.0f} required "
+                f"({PAIR_RELATIVE:.0%} of the first one's, so that a second effect does not soak up misfit)")
+    return f"removing one of its effects costs less than {EVIDENCE_MIN:g} BIC units: that effect does not earn its place"
 
 
 def mismatch_sentence(result: DiagnosisResult, top: int = 2) -> str:
@@ -161,8 +173,12 @@ def _verdict(result: DiagnosisResult) -> list[str]:
     lines += ["", "**Evidence.** " + _evidence(result, chosen)]
     if v.kind is VerdictKind.INDISTINGUISHABLE and result.indistinguishable:
         lines += ["", f"**What would separate them:** {result.indistinguishable}."]
-    if result.unexplained:
-        lines += ["", f"**Caveat:** the fit leaves more than noise ({result.unexplained})."]
+    if result.remaining_mismatch:
+        lines += ["", f"**Caveat:** the fit leaves structured residual: {result.unexplained}."]
+    elif result.unexplained:
+        lines += ["", f"**Caveat:** the fit is not down to the noise (chi-square per sample "
+                      f"{chosen.chi2 / result.samples:.3g}, above {UNEXPLAINED_CHI2:g}), though no stretch of its "
+                      f"residual stands out."]
     return lines
 
 
