@@ -18,8 +18,6 @@ if TYPE_CHECKING:   # only for annotations: twin.scenario imports this module
 DEFAULT_EVENT_INTERVAL_S = 0.0099     # paper Sec. 4.1, t+ - t-
 DEFAULT_FIT_TARGET_RAD_S = 2.4432     # paper Eq. (22), the sun's jump
 PHASES = (1, 2)
-
-
 JUMP_SOURCES = ("phase1", "paper")
 
 

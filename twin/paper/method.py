@@ -63,8 +63,6 @@ if TYPE_CHECKING:   # only for annotations: twin.scenario imports this module
 
 
 FIT_TOL_RAD_S = 1e-12                 # the iteration stops when the jump is this close (relative)
-
-
 FIT_MAX_ITER = 200
 
 

@@ -45,11 +45,7 @@ BANK_PAIRS = [
 
 
 BANK_NONE = 8
-
-
 BANK_OUT_OF_LIBRARY = [Ripple("sun", 0.1, 2.0), Ripple("carrier", 0.3, 6.0), Ripple("sun", 0.03, 1.0)]
-
-
 VALIDATION_CONDITIONS = ({"load_torque_Nm": 1.6}, {"set_speed_rpm": 220.0})
 
 

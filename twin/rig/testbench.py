@@ -71,8 +71,6 @@ class Tolerances:
 
 
 DEFAULT_TRUTH_TIMESTEP_S = 1e-4
-
-
 LEAD_S = 0.05   # the rig runs this long before its recording starts
 
 
