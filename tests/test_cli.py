@@ -60,7 +60,7 @@ def test_params_json_has_paper_keys(tmp_path, capsys):
 def test_jump_prints_table(tmp_path, capsys):
     assert main(["jump", str(_write(tmp_path, SHORT))]) == 0
     out = capsys.readouterr().out
-    assert "analytic rpm" in out and "MuJoCo rpm" in out and "ring2" in out
+    assert "analytic jump (rpm)" in out and "MuJoCo jump (rpm)" in out and "ring2" in out
 
 
 BAD = [

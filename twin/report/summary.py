@@ -107,18 +107,27 @@ def summary(scenario: Scenario, result: RunResult, jumps: list[JumpComparison] |
     }
 
 
+JUMP_COLUMNS = ("member", "speed before (rpm)", "analytic jump (rpm)", "MuJoCo jump (rpm)", "speed after (rpm)",
+                "abs err (rpm)", "rel err")
+
+
 def jump_table(jumps: list[JumpComparison]) -> str:
-    """The side-by-side table `twin jump` prints."""
+    """The side-by-side table `twin jump` prints: per shift a header and one row per member."""
     lines = []
+    widths = [max(10, len(c)) for c in JUMP_COLUMNS]
     for j in jumps:
         t0, t1 = j.window_s
         locks = ", ".join(f"{c} closed at {t:.4f} s" for c, t in j.lock_time_s.items()) or "no lock closed"
         lines.append(f"shift {j.from_gear} -> {j.to_gear} at t = {j.t_s:g} s ({locks}); "
                      f"window {t0:.4f} .. {t1:.4f} s{' (TRUNCATED)' if j.truncated else ''}")
-        lines.append(f"  {'member':<10} {'before rpm':>12} {'analytic rpm':>14} {'MuJoCo rpm':>14} "
-                     f"{'abs err rpm':>12} {'rel err':>10}")
+        lines.append("  jumps are speed changes over the window; speed after = speed before + MuJoCo jump; "
+                     "rel err = abs err / largest member jump")
+        lines.append("  " + "  ".join(f"{c:<{w}}" if i == 0 else f"{c:>{w}}"
+                                      for i, (c, w) in enumerate(zip(JUMP_COLUMNS, widths))))
         for m in j.analytic_rpm:
-            lines.append(f"  {m:<10} {j.v_minus_rpm[m]:>12.4f} {j.analytic_rpm[m]:>14.4f} {j.mujoco_rpm[m]:>14.4f} "
-                         f"{j.abs_error_rpm[m]:>12.2e} {j.rel_error[m]:>10.2e}")
+            before, mj = j.v_minus_rpm[m], j.mujoco_rpm[m]
+            cells = [f"{before:.4f}", f"{j.analytic_rpm[m]:.4f}", f"{mj:.4f}", f"{before + mj:.4f}",
+                     f"{j.abs_error_rpm[m]:.2e}", f"{j.rel_error[m]:.2e}"]
+            lines.append("  " + f"{m:<{widths[0]}}" + "".join(f"  {c:>{w}}" for c, w in zip(cells, widths[1:])))
         lines.append(f"  max relative error {j.max_rel_error:.2e} (of the largest member jump)")
     return "\n".join(lines) if lines else "no shifts in this scenario"
