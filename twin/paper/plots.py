@@ -1,45 +1,17 @@
 """Offscreen figures of the paper's two-phase method (paper Figs. 11, 12, 14, 15 and the
 event-interval fit of Fig. 6). Drawing only: every function takes computed data (trace columns,
-curves from :mod:`twin.paper`) and returns a matplotlib Figure (Agg backend)."""
+curves from :mod:`twin.paper`) and returns a matplotlib Figure, made without pyplot and without a
+backend switch (:mod:`twin.report.figure`)."""
 
 from __future__ import annotations
 
 from typing import Sequence
 
-from twin.report.plots import mark_shifts, new_figure
+from twin.report.figure import grid_figure, mark_shifts, new_figure, zoom_y
 
 # The window the zoomed panels show around the event: from before t- to after it (s).
 ZOOM_BEFORE_S = 0.05
 ZOOM_AFTER_S = 0.6
-
-
-def _zoom(ax, t0: float, t1: float) -> None:
-    """Show [t0, t1] with the y range of the lines inside it."""
-    import numpy as np
-
-    ax.set_xlim(t0, t1)
-    lo, hi = np.inf, -np.inf
-    for line in ax.get_lines():
-        x, y = np.asarray(line.get_xdata(), dtype=float), np.asarray(line.get_ydata(), dtype=float)
-        if len(x) <= 2:   # markers (axvline, axhline): not data
-            continue
-        sel = (x >= t0) & (x <= t1) & np.isfinite(y)
-        if sel.sum() > 1:
-            lo, hi = min(lo, y[sel].min()), max(hi, y[sel].max())
-    if np.isfinite(lo) and np.isfinite(hi):
-        pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.05
-        ax.set_ylim(lo - pad, hi + pad)
-
-
-def _grid_figure(nrows: int, ncols: int, height: float = 3.0):
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(11.0, height * nrows), constrained_layout=True)
-    axes = [[fig.add_subplot(nrows, ncols, r * ncols + c + 1) for c in range(ncols)] for r in range(nrows)]
-    return fig, axes
 
 
 def plot_capacity_and_ratio(traces, shift_times: Sequence[float] = (), gear_ratios: dict | None = None,
@@ -68,7 +40,7 @@ def plot_f_and_tau(traces, coords: Sequence[str], f_names: Sequence[str], tau_na
                    t_minus: float, interval_s: float):
     """Fig. 12: (a) the applied torques f, (b) tau = T^T f; whole run left, the event right with
     the event interval [t-, t- + interval] shaded."""
-    fig, axes = _grid_figure(2, 2)
+    fig, axes = grid_figure(2, 2)
     for col, zoom in enumerate((False, True)):
         a, b = axes[0][col], axes[1][col]
         for c, label in zip(coords, f_names):
@@ -80,7 +52,7 @@ def plot_f_and_tau(traces, coords: Sequence[str], f_names: Sequence[str], tau_na
                        label=f"event interval {interval_s * 1000:.2f} ms")
             ax.grid(alpha=0.3)
             if zoom:
-                _zoom(ax, t_minus - ZOOM_BEFORE_S, t_minus + ZOOM_AFTER_S)
+                zoom_y(ax, t_minus - ZOOM_BEFORE_S, t_minus + ZOOM_AFTER_S)
         a.set_ylabel("applied torque f (N m)")
         b.set_ylabel("tau = T^T f (N m)")
         b.set_xlabel("time (s)")
@@ -117,7 +89,7 @@ def plot_interval_fit(curve: dict, fits: Sequence[tuple[str, float, float | None
 def plot_phases(traces, members: Sequence[str], t_shift: float, t_jump: float, title: str = ""):
     """Figs. 14-15: phase 1 (smooth) and phase 2 (with the jump) over each other, one row per
     member; whole run left, the shift and the jump right."""
-    fig, axes = _grid_figure(len(members), 2, height=2.6)
+    fig, axes = grid_figure(len(members), 2, height=2.6)
     for r, m in enumerate(members):
         for col, zoom in enumerate((False, True)):
             ax = axes[r][col]
@@ -126,10 +98,10 @@ def plot_phases(traces, members: Sequence[str], t_shift: float, t_jump: float, t
                     label="phase 2 (jump added)")
             mark_shifts(ax, [t_shift])
             ax.axvline(t_jump, color="C3", lw=0.8, ls=":", label="jump added")
-            ax.set_ylabel(f"{m} (rpm)")
+            ax.set_ylabel(f"{m} speed (rpm)")
             ax.grid(alpha=0.3)
             if zoom:
-                _zoom(ax, t_shift - ZOOM_BEFORE_S, max(t_jump, t_shift) + ZOOM_AFTER_S)
+                zoom_y(ax, t_shift - ZOOM_BEFORE_S, max(t_jump, t_shift) + ZOOM_AFTER_S)
     axes[0][1].legend(loc="best", fontsize=8)
     axes[-1][0].set_xlabel("time (s)")
     axes[-1][1].set_xlabel("time (s)")
