@@ -29,7 +29,7 @@ def cmd_run(args) -> int:
     from twin.analysis.compare import compare_jumps
     from twin.io.outputs import staged_output, write_csv, write_json
     from twin.report import plots
-    from twin.report.summary import gear_ratios, summary, traces
+    from twin.report.summary import run_plot_spec, summary, traces
 
     t0 = time.perf_counter()
     scenario, result = _run_scenario(args.scenario)
@@ -43,8 +43,7 @@ def cmd_run(args) -> int:
     summ = summary(scenario, result, jumps)
     summ["wall_time_s"] = time.perf_counter() - t0
     tr = traces(result, scenario.output_rate_hz)
-    shift_times = [s.t_s for s in scenario.spec.shifts]
-    figures = plots.run_figures(tr, shift_times, gear_ratios(scenario), title=scenario.name)
+    figures = plots.run_figures(tr, run_plot_spec(scenario, summ), title=scenario.name)
     if paper_run is not None:
         summ.update(paper_out.summary_keys(paper_run, scenario.spec.load_torque_Nm))
         tr = paper_out.extend_traces(paper_run, tr, scenario.output_rate_hz)
@@ -203,14 +202,19 @@ def cmd_diagnose(args) -> int:
     from twin.diagnosis.report import report_markdown
     from twin.diagnosis.verdict import diagnose
     from twin.io.outputs import staged_output, write_json
+    from twin.io.recording import read_recording
     from twin.io.scenario import load_scenario
     from twin.report import plots
 
     scenario = load_scenario(args.scenario)
     result, arrays = diagnose(scenario, args.recording, validate_path=args.validate, jobs=args.jobs, drive=args.drive)
+    shift_times = read_recording(args.recording).meta.shift_command_s
     figures = {"diagnosis_overlay.png": plots.plot_diagnosis_overlay(arrays, f"{Path(args.recording).name}: "
-                                                                             f"verdict {result['verdict']}"),
-               "diagnosis_residuals.png": plots.plot_diagnosis_residuals(arrays, result["mismatch"])}
+                                                                             f"verdict {result['verdict']}",
+                                                                     mismatch=result["mismatch"],
+                                                                     shift_times=shift_times),
+               "diagnosis_residuals.png": plots.plot_diagnosis_residuals(arrays, result["mismatch"],
+                                                                         shift_times=shift_times)}
     with staged_output(Path(args.out)) as tmp:
         write_json(tmp / "diagnosis.json", result)
         (tmp / "report.md").write_text(report_markdown(result))

@@ -1,10 +1,12 @@
 """Turn a run into its outputs: the trace table, the summary, the side-by-side jump table.
 
-Computation only; files are written by :mod:`twin.outputs` and figures drawn by :mod:`twin.plots`.
+Computation only; files are written by :mod:`twin.io.outputs` and figures drawn by
+:mod:`twin.report.plots`, from the traces and a :class:`RunPlotSpec`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -131,3 +133,104 @@ def jump_table(jumps: list[JumpComparison]) -> str:
             lines.append("  " + f"{m:<{widths[0]}}" + "".join(f"  {c:>{w}}" for c, w in zip(cells, widths[1:])))
         lines.append(f"  max relative error {j.max_rel_error:.2e} (of the largest member jump)")
     return "\n".join(lines) if lines else "no shifts in this scenario"
+
+
+# ----- what the run figures draw beside the traces ------------------------------------------------
+LOCKED, SLIPPING, RELEASED = "locked", "slipping", "released"
+
+
+@dataclass(frozen=True)
+class ShiftMarks:
+    """One shift as the summary records it: the command, the gears, when each on-coming lock closed."""
+
+    t_s: float
+    from_gear: str
+    to_gear: str
+    oncoming: tuple[str, ...]
+    offgoing: tuple[str, ...]
+    lock_time_s: Mapping[str, float]
+
+    @property
+    def all_locked(self) -> bool:
+        return all(c in self.lock_time_s for c in self.oncoming)
+
+    @property
+    def last_lock_s(self) -> float | None:
+        """When the last on-coming lock closed (None if one never did or none was to close)."""
+        if not self.oncoming or not self.all_locked:
+            return None
+        return max(self.lock_time_s[c] for c in self.oncoming)
+
+
+@dataclass(frozen=True)
+class RunPlotSpec:
+    """What the run figures draw besides the trace columns: the layout's input, output, members,
+    planets, clutches (with their capacities) and gears, the shift records of the summary, the
+    set speed and the load as the scenario writes it (positive brakes the output)."""
+
+    input: str
+    output: str
+    members: tuple[str, ...]
+    planets: tuple[str, ...]
+    capacity_Nm: Mapping[str, float]            # clutch -> torque capacity
+    gears: Mapping[str, tuple[str, ...]]        # gear -> the clutches closed in it
+    gear_ratios: Mapping[str, float]            # one-degree-of-freedom gears: input / output speed
+    initial_gear: str
+    shifts: tuple[ShiftMarks, ...]
+    duration_s: float
+    set_speed_rpm: float | None                 # None when the drive replays a torque
+    load_torque_Nm: float                       # the scenario's sign: positive brakes the output
+    engage_delay_s: float = 0.0
+
+    @property
+    def clutches(self) -> tuple[str, ...]:
+        return tuple(self.capacity_Nm)
+
+    def gear_segments(self) -> list[tuple[float, float, str]]:
+        """(start, end, gear) of every stretch between shift commands."""
+        starts = [(0.0, self.initial_gear)] + [(s.t_s, s.to_gear) for s in self.shifts]
+        ends = [t for t, _ in starts[1:]] + [self.duration_s]
+        return [(t0, t1, g) for (t0, g), t1 in zip(starts, ends)]
+
+    def clutch_state(self, clutch: str, t: np.ndarray) -> np.ndarray:
+        """LOCKED, SLIPPING or RELEASED at each time of ``t``, from the gears and the shift records:
+        a clutch of the initial gear is locked from the start; an on-coming clutch slips from its
+        engagement to its lock time (an ideal lock closes at once); an off-going one is released."""
+        events = [(0.0, LOCKED if clutch in self.gears[self.initial_gear] else RELEASED)]
+        for s in self.shifts:
+            if clutch in s.offgoing:
+                events.append((s.t_s, RELEASED))
+            elif clutch in s.oncoming:
+                engage = s.t_s + self.engage_delay_s
+                lock = s.lock_time_s.get(clutch)
+                if lock is None or lock > engage:
+                    events.append((engage, SLIPPING))
+                if lock is not None:
+                    events.append((lock, LOCKED))
+        t = np.asarray(t, dtype=float)
+        state = np.full(t.shape, RELEASED, dtype=object)
+        tol = 1e-9 * max(1.0, self.duration_s)
+        for t_ev, st in sorted(events, key=lambda e: e[0]):
+            state[t >= t_ev - tol] = st
+        return state
+
+
+def run_plot_spec(scenario: Scenario, summ: Mapping) -> RunPlotSpec:
+    """The plot spec of a run: the layout and conditions from the scenario, the shifts (command,
+    lock times) as ``summary(...)`` recorded them in ``summ["shifts"]``."""
+    layout, spec = scenario.layout, scenario.spec
+    gears = {g: tuple(cs) for g, cs in layout.gears.items()}
+    shifts = []
+    for s in summ["shifts"]:
+        before, after = set(gears[s["from"]]), set(gears[s["to"]])
+        shifts.append(ShiftMarks(t_s=float(s["t_s"]), from_gear=s["from"], to_gear=s["to"],
+                                 oncoming=tuple(sorted(after - before)), offgoing=tuple(sorted(before - after)),
+                                 lock_time_s={c: float(t) for c, t in s["lock_time_s"].items()}))
+    return RunPlotSpec(
+        input=layout.input, output=layout.output, members=layout.member_names,
+        planets=tuple(p.planet for p in layout.pgs),
+        capacity_Nm={c.name: float(spec.params[c.capacity]) for c in layout.clutches},
+        gears=gears, gear_ratios=dict(summ.get("gear_ratios") or gear_ratios(scenario)),
+        initial_gear=spec.initial_gear, shifts=tuple(shifts), duration_s=spec.duration_s,
+        set_speed_rpm=None if spec.drive_torque is not None else spec.controller.set_speed_rad_s * RPM_PER_RAD_S,
+        load_torque_Nm=spec.load_torque_Nm, engage_delay_s=spec.engage_delay_s)
