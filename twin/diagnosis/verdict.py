@@ -216,7 +216,8 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
             unexplained=unexplained_note, indistinguishable=tie_note, simulations=dg.ev.count,
         )
         arrays = {"t": exp.recording.time_s, "recording": dict(exp.recording.channels), "nominal": sim_nom,
-                  "r_before": r_nom, "r_after": chosen.residual, "sigma": dg.sigma, "channels": exp.channels}
+                  "r_before": r_nom, "r_after": chosen.residual, "sigma": dg.sigma, "channels": exp.channels,
+                  "shift_times": tuple(s.t_s for s in exp.spec.shifts)}
         chosen_sims = dg.ev.many(dg._tasks([chosen.effects], [chosen.x_nuis]))
         arrays["fitted"] = chosen_sims[0]
     finally:
