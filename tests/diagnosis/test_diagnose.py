@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from twin.cli import main
+from twin.diagnosis.noise import fit_ar
 from twin.diagnosis.result import VerdictKind
-from twin.diagnosis.stats import autocorrelation_time, locate, noise_sigma
+from twin.diagnosis.stats import locate, noise_sigma
 from twin.diagnosis.verdict import diagnose
 from twin.effects import EffectInstance, check_instance
 from twin.io.recording import Recording, RecordingMeta, write_recording
@@ -22,12 +23,12 @@ from twin.rig.testbench import record_case
 def test_autocorrelation_time_not_fooled_by_differenced_quantization():
     # Encoder speed noise is a difference of quantized angles: lag-one correlation -0.5. On top,
     # a slow misfit (a 2 Hz sine of half the noise's size). A summed autocorrelation would stop at
-    # lag one and call it white; batch means see the slow part: tau well above 1.
+    # lag one and call it white; the AR model sees the slow part: tau well above 1.
     rng = np.random.default_rng(3)
     q = rng.uniform(-0.5, 0.5, 60001)
     t = np.arange(60000) / 1000
     r = np.diff(q) + 0.2 * np.sin(2 * np.pi * 2 * t)
-    assert autocorrelation_time(r) > 5
+    assert fit_ar(r).integrated_time() > 5
 
 
 def test_noise_sigma_from_differences_ignores_the_signal():
@@ -42,15 +43,14 @@ def test_noise_sigma_from_differences_ignores_the_signal():
 @pytest.mark.parametrize("rho", [0.0, 0.5, 0.9])
 def test_autocorrelation_time_of_ar1(rho):
     # AR(1) with coefficient rho has integrated autocorrelation time (1 + rho) / (1 - rho); the
-    # batch-means estimate (largest over batch sizes) is within 20% on 60000 samples (each batch
-    # variance is known to about 8% with 300 batches of 200).
+    # Yule-Walker AR fit gives rho to about 1/sqrt(60000) = 0.004, so the time within 5%.
     rng = np.random.default_rng(1)
     e = rng.normal(size=60000)
     x = np.empty_like(e)
     x[0] = e[0]
     for i in range(1, len(e)):
         x[i] = rho * x[i - 1] + e[i]
-    assert autocorrelation_time(x) == pytest.approx((1 + rho) / (1 - rho), rel=0.20)
+    assert fit_ar(x).integrated_time() == pytest.approx((1 + rho) / (1 - rho), rel=0.05)
 
 
 class _Exp:

@@ -8,7 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from twin.diagnosis.measurement import fit_sensor, low_pass, observe, prior_for, sensor_findings
+from twin.diagnosis.measurement import (
+    fit_sensor,
+    low_pass,
+    observe,
+    prior_for,
+    sensor_findings,
+)
 from twin.diagnosis.noise import fit_ar, whitened_chi2
 
 

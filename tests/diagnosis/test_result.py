@@ -127,9 +127,10 @@ def test_report_says_why_a_better_scoring_pair_was_not_chosen():
     single = candidate((comp,), 1000.0, 45000.0)
     pair = candidate((comp, fitted("inertia_error", {"factor": 0.94}, options={"member": "carrier"})), 1050.0, 44000.0)
     md = report_markdown(result(kind=VerdictKind.EFFECTS, chosen=single, others=(pair,), base_chi2=90000.0,
-                                unexplained="no window exceeds the noise; reduced chi-square 2.50"))
+                                unexplained="no window exceeds the noise; whitened reduced chi-square 2.50"))
     assert "`shaft_compliance[output]+inertia_error[carrier]` scores higher" in md
     assert "its second effect adds 50 BIC units, less than the 100 required" in md
-    assert "**Caveat:** the fit is not down to the noise (chi-square per sample 2.5, above 2)" in md
+    assert ("**Caveat:** the fit is not down to the noise (no window exceeds the noise; whitened reduced chi-square "
+            "2.50, above the 2 that rigs of other form leave with no effect)") in md
     # 90000 -> 45000 of an excess of 72000 over the 18000 samples
     assert "explains 62% of the mismatch" in md

@@ -10,7 +10,12 @@ import pytest
 from conftest import SHORT_SCENARIO
 
 from twin.errors import TwinInputError
-from twin.io.scenario import LOAD_MARGIN, MAX_SET_SPEED_RPM, max_load_torque_Nm, parse_scenario
+from twin.io.scenario import (
+    LOAD_MARGIN,
+    MAX_SET_SPEED_RPM,
+    max_load_torque_Nm,
+    parse_scenario,
+)
 
 
 def _parse(extra: str):

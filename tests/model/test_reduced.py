@@ -10,8 +10,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from twin.model.mjcompat import full_mass_matrix
 from twin.model.mjcf import build_xml
+from twin.model.mjcompat import full_mass_matrix
 from twin.model.reduced import (
     build_willis,
     choose_independent,

@@ -8,6 +8,7 @@ from typing import Sequence
 import numpy as np
 
 from twin.diagnosis.experiment import Experiment, experiment
+from twin.diagnosis.measurement import observe
 from twin.diagnosis.params import nuisance_for, with_nuisance
 from twin.effects import EffectInstance, apply_effects, check_instance, measure
 from twin.errors import TwinRunError
@@ -26,8 +27,15 @@ def _init_worker(scenario_path: str, recording_path: str, drive: str):
     _W["layout"] = scenario.layout
 
 
-def simulate(exp: Experiment, effects: Sequence[EffectInstance], spec: RunSpec | None = None) -> dict | None:
-    """The twin's channels at the recording's sample times (None if the run faulted)."""
+FINE = "_fine"   # key of the twin's own channels on its own time grid, for refitting the sensors
+LOCKS = "_locks"  # key of each shift's last lock time (None where a lock never closed)
+
+
+def simulate(exp: Experiment, effects: Sequence[EffectInstance], spec: RunSpec | None = None, *,
+             sensor: dict | None = None, fine: bool = False) -> dict | None:
+    """The twin's channels as the recording's sensors read them at its sample times (None if the
+    run faulted). ``sensor``: channel -> (delay, filter, gain, offset) (twin.diagnosis.measurement),
+    by default the documented sensors. ``fine``: also the unsensed channels on the twin's grid."""
     spec = apply_effects(spec or exp.spec, effects)
     try:
         result = run(spec)
@@ -35,23 +43,23 @@ def simulate(exp: Experiment, effects: Sequence[EffectInstance], spec: RunSpec |
         return None
     m = measure(result, effects)
     t = exp.recording.time_s
-    dt = 1.0 / exp.recording.meta.sample_rate_hz
-    out = {}
-    for ch in exp.channels:
-        # encoder speed: the angle difference over the last sample period, centred dt/2 earlier
-        lag = exp.speed_latency_s + dt / 2 if ch.endswith("_rpm") else exp.torque_latency_s
-        out[ch] = np.interp(t - lag, m.t_s, m.channels[ch])
+    sensor = sensor or exp.sensor_means()
+    out = {ch: observe(m.t_s, m.channels[ch], t, sensor[ch]) for ch in exp.channels}
+    if fine:
+        out[FINE] = (m.t_s, {ch: np.asarray(m.channels[ch]) for ch in exp.channels})
+        out[LOCKS] = tuple(float(result.t[max(r.k_locked.values())]) if len(r.k_locked) == len(r.oncoming) else None
+                           for r in result.shifts)
     return out
 
 
 def _eval_task(task):
-    """Worker: (effects as plain dicts, nuisance indices, x) -> channels or None."""
-    effect_dicts, nuis_idx, x = task
+    """Worker: (effects as plain dicts, nuisance indices, x, sensor, fine) -> channels or None."""
+    effect_dicts, nuis_idx, x, sensor, fine = task
     exp, layout = _W["exp"], _W["layout"]
     spec = with_nuisance(exp.spec, nuisance_for(layout).subset(nuis_idx), x)
     effects = [check_instance(EffectInstance(e["id"], e["values"], e["options"]), layout, "diagnosis", e["id"])
                for e in effect_dicts]
-    return simulate(exp, effects, spec)
+    return simulate(exp, effects, spec, sensor=sensor, fine=fine)
 
 
 class Evaluator:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.diagnosis.measurement import prior_for
 from twin.errors import TwinInputError
 from twin.io.recording import Recording, read_recording
 from twin.io.scenario import Scenario, check_operating_point
@@ -29,6 +30,14 @@ class Experiment:
     torque_latency_s: float
     channels: tuple[str, ...]
     drive: str = "controller"
+
+    def sensor_priors(self) -> dict:
+        """Each channel's sensor prior: what the recording documents, broad where it is silent."""
+        dt = 1.0 / self.recording.meta.sample_rate_hz
+        return {ch: prior_for(ch, dict(self.recording.meta.extra), dt) for ch in self.channels}
+
+    def sensor_means(self) -> dict:
+        return {ch: tuple(map(float, p.mean())) for ch, p in self.sensor_priors().items()}
 
 
 DRIVES = ("controller", "torque")

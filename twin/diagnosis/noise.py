@@ -49,6 +49,13 @@ class ArNoise:
         psi = lfilter([1.0], np.concatenate([[1.0], -np.asarray(self.coef)]), imp)
         return float(psi @ psi)
 
+    def integrated_time(self) -> float:
+        """Integrated autocorrelation time in samples, S(0) / variance (at least 1): how much the
+        variance of a mean, and so a fitted parameter's, exceeds what white noise would give."""
+        if not self.coef:
+            return 1.0
+        return max(1.0, 1.0 / ((1.0 - sum(self.coef)) ** 2 * self.variance_ratio()))
+
     def to_json(self) -> dict:
         return {"order": self.order, "coefficients": list(self.coef), "innovation_sigma": self.innovation_sigma}
 

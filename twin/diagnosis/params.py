@@ -4,7 +4,7 @@ and effect instances built from fitted values."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
@@ -84,6 +84,14 @@ class Fit:
     prior: np.ndarray
     param_std: dict                  # (effect index, parameter name) -> 1 sigma of a fitted parameter
     stats: Stats | None = None
+    sensor: dict | None = None       # channel -> SensorFit (twin.diagnosis.measurement) of this model
+    sensor_prior: np.ndarray = field(default_factory=lambda: np.zeros(0))   # its prior residual
+    sim: dict | None = None          # the model's channels as its sensors read them, where kept
+    locks: tuple = ()                # each shift's last lock time in its run, where kept
+
+    def cost(self) -> float:
+        """Chi-square of the residual and every prior (calibration and sensors)."""
+        return float(self.residual @ self.residual + self.prior @ self.prior + self.sensor_prior @ self.sensor_prior)
 
 
 def effects_builder(variants_, free, fixed, layout):

@@ -15,7 +15,12 @@ from twin.diagnosis.result import (
     VerdictKind,
     reduction,
 )
-from twin.diagnosis.rules import EVIDENCE_MIN, PAIR_RELATIVE, TIE_MARGIN, UNEXPLAINED_CHI2
+from twin.diagnosis.rules import (
+    EVIDENCE_MIN,
+    MODEL_FORM_CHI2,
+    PAIR_RELATIVE,
+    TIE_MARGIN,
+)
 from twin.effects import EFFECTS
 
 RATIO_CAP = 1e6              # likelihood ratios above this are printed as "more than 10^6"
@@ -176,8 +181,8 @@ def _verdict(result: DiagnosisResult) -> list[str]:
     if result.remaining_mismatch:
         lines += ["", f"**Caveat:** the fit leaves structured residual: {result.unexplained}."]
     elif result.unexplained:
-        lines += ["", f"**Caveat:** the fit is not down to the noise (chi-square per sample "
-                      f"{chosen.chi2 / result.samples:.3g}, above {UNEXPLAINED_CHI2:g}), though no stretch of its "
+        lines += ["", f"**Caveat:** the fit is not down to the noise ({result.unexplained}, above the "
+                      f"{MODEL_FORM_CHI2:g} that rigs of other form leave with no effect), though no stretch of its "
                       f"residual stands out."]
     return lines
 
@@ -186,7 +191,8 @@ def _parameters(chosen: Candidate) -> list[str]:
     if not chosen.effects:
         return []
     lines = ["## Fitted parameters", "",
-             "1 sigma uncertainties, from the fit's covariance inflated by the residual's autocorrelation time.", ""]
+             "1 sigma uncertainties, from the fit's covariance inflated by the residual's autocorrelation time "
+             "(from its AR noise model).", ""]
     for e in chosen.effects:
         lines.append(f"- `{e.label}`")
         for p in e.params:

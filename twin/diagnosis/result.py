@@ -238,6 +238,10 @@ class DiagnosisResult:
     simulations: int
     validation: ValidationResult | None = None
     wall_time_s: float
+    # the measurement chain of the chosen model: channel -> {values, std, prior_mean, prior_sigma, documented}
+    sensor_chain: Mapping[str, Mapping] = field(default_factory=dict)
+    noise_model: Mapping[str, Mapping] = field(default_factory=dict)   # channel -> its AR noise model
+    findings: tuple[str, ...] = ()  # implausible calibration or sensor values, each in words
 
     @property
     def baseline(self) -> Candidate:
@@ -267,6 +271,9 @@ class DiagnosisResult:
             "unexplained": self.unexplained,
             "indistinguishable": self.indistinguishable,
             "simulations": self.simulations,
+            "sensor_chain": {c: dict(v) for c, v in self.sensor_chain.items()},
+            "noise_model": {c: dict(v) for c, v in self.noise_model.items()},
+            "findings": list(self.findings),
         }
         if self.validation is not None:
             out["validation"] = self.validation.to_json()
@@ -295,4 +302,6 @@ class DiagnosisResult:
             simulations=int(d["simulations"]),
             validation=None if d.get("validation") is None else ValidationResult.from_json(d["validation"]),
             wall_time_s=float(d["wall_time_s"]),
+            sensor_chain=dict(d.get("sensor_chain", {})), noise_model=dict(d.get("noise_model", {})),
+            findings=tuple(d.get("findings", ())),
         )

@@ -8,16 +8,33 @@ MERGE_GAP_S = 0.05           # flagged stretches closer than this are one window
 EVIDENCE_MIN = 10.0          # BIC units: "very strong" evidence (Kass & Raftery) to add physics
 PAIR_RELATIVE = 0.10         # a second effect must add this share of the first one's evidence too
 TIE_MARGIN = 2.0             # BIC units: candidates closer than this cannot be told apart
-UNEXPLAINED_SIGMA = 8.0      # a window of the best model's residual above this ...
-UNEXPLAINED_MIN_S = 0.03     # ... lasting at least this long stays unexplained (shorter ones are the
-                             # diagnosis timestep's discretization of the clutch events)
-UNEXPLAINED_FRACTION = 0.15  # ... and keeping more than this share of the nominal twin's peak there
-UNEXPLAINED_CHI2 = 2.0       # ... as does a reduced chi-square above this
+UNEXPLAINED_MIN_S = 0.03     # a significant window of the best model's residual this long or longer
+                             # stays unexplained (shorter ones are the diagnosis timestep's
+                             # discretization of the clutch events)
 CALIBRATION_GN_STEPS = 4     # extra re-simulated Gauss-Newton steps of the calibration
 REFINE_TOP = 2               # candidates refitted jointly with the calibration
 PAIR_TOP = 3                 # the best singles that are tried in pairs
 
 # The rig's parameters known only to a tolerance (1 sigma, relative): the calibration refits them.
 NUISANCE_TOLERANCE = {"load": 0.01, "capacity": 0.10, "inertia": 0.03, "damping": 0.30}
+NUISANCE_BOUND = 0.5         # the calibration moves a parameter by at most +-50%
+PLAUSIBLE_SIGMAS = 3.0       # a calibrated value further than this many tolerance sigmas from nominal,
+                             # or at its bound, is reported as a finding
 
-BATCH_SIZES = (10, 20, 50, 100, 200)   # samples; 10 ms to 0.2 s at 1 kHz
+# The event model. An engagement's window runs from EVENT_LEAD_S before the shift command (the
+# command's own jitter) to EVENT_TAIL_S after the on-coming lock closes (or after the command where
+# it never does); inside it each channel's noise sigma is inflated to sigma sqrt(1 + A^2), with A
+# the model-form residual measured there, in noise sigmas, on no-effect recordings of rigs that
+# differ from the twin in form (docs/diagnosis.md, "The model-form allowance").
+EVENT_LEAD_S = 0.002
+EVENT_TAIL_S = 0.08
+EVENT_ALLOWANCE_SIGMA: dict[str, float] = {}
+# What the best model may leave and still be the explanation, measured on the same recordings: the
+# peak of its whitened, smoothed residual outside the engagements, and its whitened reduced
+# chi-square. Below the significance level of white noise neither counts.
+MODEL_FORM_WINDOW_SIGMA = 0.0
+MODEL_FORM_CHI2 = 2.0
+
+# A window of the whitened residual is significant where white noise would reach it anywhere in the
+# recording with this probability or less (the family-wise error of the "unexplained" rule).
+SIGNIFICANCE_ALPHA = 0.01

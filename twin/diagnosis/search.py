@@ -7,8 +7,9 @@ import math
 import numpy as np
 from scipy.optimize import least_squares
 
-from twin.diagnosis.evaluate import Evaluator
+from twin.diagnosis.evaluate import FINE, LOCKS, Evaluator
 from twin.diagnosis.experiment import experiment
+from twin.diagnosis.measurement import SENSOR_PARAMS, fit_sensor, observe
 from twin.diagnosis.params import (
     Fit,
     effects_builder,
@@ -16,10 +17,18 @@ from twin.diagnosis.params import (
     nuisance_for,
     screening_grid,
 )
-from twin.diagnosis.rules import CALIBRATION_GN_STEPS
-from twin.diagnosis.stats import Stats, effective_bic, noise_sigma, residuals
+from twin.diagnosis.rules import CALIBRATION_GN_STEPS, NUISANCE_BOUND
+from twin.diagnosis.stats import (
+    Stats,
+    noise_models,
+    noise_sigma,
+    residuals,
+    whitened_bic,
+)
 from twin.effects import EFFECTS, EffectInstance, check_instance, variants
+from twin.errors import TwinRunError
 from twin.io.scenario import Scenario
+from twin.sim.run import run
 
 
 class Diagnosis:
@@ -35,29 +44,88 @@ class Diagnosis:
         self.max_nfev = max_nfev
         self.ev = Evaluator(self.exp, self.layout, jobs=jobs)
         self.tau: dict | None = None
+        self.noise: dict | None = None             # channel -> ArNoise, from set_noise
         self.J_cal: np.ndarray | None = None
         self.x_cal: np.ndarray | None = None
+        # the measurement chain: priors from the recording, values refitted at every model's final
+        # evaluation and held in between (screening, Jacobians)
+        self.sensor_prior = self.exp.sensor_priors()
+        self.sensor = self.exp.sensor_means()
+        # per-sample noise sigma: the data's own, inflated at the engagements (set_event_allowance)
+        self.sigma_t = {c: np.full(len(self.exp.recording.time_s), s) for c, s in self.sigma.items()}
 
     def close(self):
         self.ev.close()
 
     # -- evaluation helpers --
-    def _tasks(self, effects_list, x_list, nuis_idx=None):
+    def _tasks(self, effects_list, x_list, nuis_idx=None, *, fine=False):
         idx = list(range(len(self.nuis.names)) if nuis_idx is None else nuis_idx)
-        return [([e.to_json() for e in effs], idx, list(map(float, x))) for effs, x in zip(effects_list, x_list)]
+        return [([e.to_json() for e in effs], idx, list(map(float, x)), dict(self.sensor), fine)
+                for effs, x in zip(effects_list, x_list)]
+
+    def set_noise(self, r: np.ndarray) -> None:
+        """The coloured-noise model (each channel's AR) from a residual, and its autocorrelation times."""
+        self.noise = noise_models(self.exp, r)
+        self.tau = {c: m.integrated_time() for c, m in self.noise.items()}
+
+    def set_event_allowance(self, windows: list[tuple[float, float]], amplitude: dict) -> None:
+        """Inflate each channel's noise sigma to sigma sqrt(1 + A^2) inside the engagement windows
+        (t0, t1): the residual a model-form difference of the event leaves there (``amplitude`` A
+        in noise sigmas per channel, measured on rigs that differ from the twin in form)."""
+        t = self.exp.recording.time_s
+        inside = np.zeros(len(t), dtype=bool)
+        for t0, t1 in windows:
+            inside |= (t >= t0) & (t <= t1)
+        for c, s in self.sigma.items():
+            self.sigma_t[c] = np.where(inside, s * math.sqrt(1.0 + amplitude.get(c, 0.0) ** 2), s)
+
+    def sensed(self, sim: dict | None) -> tuple[np.ndarray, np.ndarray, dict | None]:
+        """Every channel's sensor refitted to a simulation's own channels: (normalized residual,
+        sensor prior residual, channel -> SensorFit); a faulted run keeps the held sensors."""
+        if sim is None or FINE not in sim:
+            return residuals(self.exp, sim, self.sigma_t), np.zeros(0), None
+        t_fine, ys = sim[FINE]
+        rec = self.exp.recording
+        rs, ps, fits = [], [], {}
+        for c in self.exp.channels:
+            fit, r, p = fit_sensor(c, t_fine, ys[c], rec.time_s, rec.channels[c], self.sigma_t[c],
+                                   self.sensor_prior[c], start=self.sensor[c])
+            rs.append(r)
+            ps.append(p)
+            fits[c] = fit
+        return np.concatenate(rs), np.concatenate(ps), fits
+
+    def observed(self, fits: dict | None, sim: dict) -> dict:
+        """A simulation's channels as the fitted sensors read them (for the plots)."""
+        if fits is None or FINE not in sim:
+            return {c: sim[c] for c in self.exp.channels}
+        t_fine, ys = sim[FINE]
+        return {c: observe(t_fine, ys[c], self.exp.recording.time_s, tuple(fits[c].values[k] for k in SENSOR_PARAMS))
+                for c in self.exp.channels}
 
     def _prior(self, x, nuis_idx=None):
         idx = list(range(len(self.nuis.names)) if nuis_idx is None else nuis_idx)
         return np.array([xi / self.nuis.sigma[i] for xi, i in zip(x, idx)])
 
     def _stats(self, fit: Fit) -> Stats:
-        k = len(fit.free) + len(fit.x_nuis)
-        return effective_bic(self.exp, fit.residual, fit.prior, k, self.tau)
+        k = len(fit.free) + len(fit.x_nuis) + len(fit.sensor_prior)
+        return whitened_bic(self.exp, fit.residual, np.concatenate([fit.prior, fit.sensor_prior]), k, self.noise)
 
     # -- stages --
-    def nominal(self) -> tuple[dict, np.ndarray]:
-        (sim,) = self.ev.many(self._tasks([[]], [np.zeros(len(self.nuis.names))]))
-        return sim, residuals(self.exp, sim, self.sigma)
+    def nominal(self) -> Fit:
+        """The nominal twin, with its own sensors fitted. A fault here is the twin's, not a
+        candidate's: it is raised (TwinRunError), never scored."""
+        x0 = np.zeros(len(self.nuis.names))
+        (sim,) = self.ev.many(self._tasks([[]], [x0], fine=True))
+        if sim is None:
+            run(self.exp.spec)   # raises the fault with its message
+            raise TwinRunError("the nominal twin's run faulted")
+        r, sp, fits = self.sensed(sim)
+        self.sensor = {c: tuple(f.values[k] for k in SENSOR_PARAMS) for c, f in fits.items()}
+        fit = Fit("none", [], [], x0, r, np.zeros(0), {}, sensor=fits, sensor_prior=sp)
+        fit.sim = self.observed(fits, sim)
+        fit.locks = sim[LOCKS]
+        return fit
 
     def _least_squares(self, effects_fn, z0, x0, nuis_idx, bounds_z):
         """Joint fit of effect parameters z (fitting units) and nuisance x; parallel Jacobian."""
@@ -71,7 +139,7 @@ class Diagnosis:
             return self.ev.many(self._tasks(effs, [p[nz:] for p in points], names))
 
         def res_of(p, sim):
-            return np.concatenate([residuals(self.exp, sim, self.sigma), self._prior(p[nz:], names)])
+            return np.concatenate([residuals(self.exp, sim, self.sigma_t), self._prior(p[nz:], names)])
 
         cache = {}
 
@@ -95,8 +163,8 @@ class Diagnosis:
                 J[:, i] = (res_of(q, sim) - f0) / steps[i]
             return J
 
-        lo = np.concatenate([[b[0] for b in bounds_z], [-0.5] * len(x0)])
-        hi = np.concatenate([[b[1] for b in bounds_z], [0.5] * len(x0)])
+        lo = np.concatenate([[b[0] for b in bounds_z], [-NUISANCE_BOUND] * len(x0)])
+        hi = np.concatenate([[b[1] for b in bounds_z], [NUISANCE_BOUND] * len(x0)])
         p0 = np.clip(p0, lo + 1e-9, hi - 1e-9)
         sol = least_squares(fun, p0, jac=jac, bounds=(lo, hi), max_nfev=self.max_nfev, x_scale="jac")
         return sol
@@ -121,13 +189,17 @@ class Diagnosis:
             self.x_cal = x
             _, _, x_try = self._project(r, [])
             (sim,) = self.ev.many(self._tasks([[]], [x_try]))
-            r_try = residuals(self.exp, sim, self.sigma)
+            r_try = residuals(self.exp, sim, self.sigma_t)
             p_try = self._prior(x_try)
             if float(r_try @ r_try + p_try @ p_try) >= float(r @ r + prior @ prior) - 1e-6:
                 break
             x, r, prior = x_try, r_try, p_try
         self.x_cal = x
-        return Fit("none", [], [], x, r, prior, {})
+        (sim,) = self.ev.many(self._tasks([[]], [x], fine=True))
+        r, sp, fits = self.sensed(sim)
+        if fits is not None:
+            self.sensor = {c: tuple(f.values[k] for k in SENSOR_PARAMS) for c, f in fits.items()}
+        return Fit("none", [], [], x, r, prior, {}, sensor=fits, sensor_prior=sp)
 
     def _taken(self, variants_) -> list[int]:
         """Calibration parameters an effect takes over (it changes them itself, with no prior)."""
@@ -182,7 +254,7 @@ class Diagnosis:
             todo = [p for p in points if tuple(np.round(p, 12)) not in cache]
             sims = self.ev.many(self._tasks([effects_fn(p) for p in todo], [x_sim] * len(todo)))
             for p, sim in zip(todo, sims):
-                r, prior, _ = self._project(residuals(self.exp, sim, self.sigma), taken)
+                r, prior, _ = self._project(residuals(self.exp, sim, self.sigma_t), taken)
                 cache[tuple(np.round(p, 12))] = np.concatenate([r, prior])
             return [cache[tuple(np.round(p, 12))] for p in points]
 
@@ -203,8 +275,9 @@ class Diagnosis:
         sol = least_squares(fun, z0, jac=jac, bounds=(lo, hi), max_nfev=self.max_nfev, x_scale="jac")
         effects = effects_fn(sol.x)
         n = len(self.exp.channels) * len(self.exp.recording.time_s)
-        (sim,) = self.ev.many(self._tasks([effects], [x_sim]))
-        r, prior, x = self._project(residuals(self.exp, sim, self.sigma), taken)
+        (sim,) = self.ev.many(self._tasks([effects], [x_sim], fine=True))
+        r_sensed, sp, fits = self.sensed(sim)
+        r, prior, x = self._project(r_sensed, taken)
         # parameter uncertainty: Gauss-Newton covariance, inflated by the autocorrelation time
         std = {}
         try:
@@ -216,7 +289,8 @@ class Diagnosis:
                 std[(i, name)] = float(effects[i].values[name] * math.log(10) * sd) if p.log else float(sd)
         except (np.linalg.LinAlgError, ValueError):
             pass
-        return Fit("+".join(e.label() for e in effects), effects, free, x, r, prior, std)
+        return Fit("+".join(e.label() for e in effects), effects, free, x, r, prior, std, sensor=fits,
+                   sensor_prior=sp)
 
     def screen(self) -> list[tuple[float, str, dict, dict]]:
         """Every effect variant on its grid, calibration re-adjusted linearly: (chi2, id, options, values)."""
@@ -236,7 +310,7 @@ class Diagnosis:
         sims = self.ev.many(self._tasks([[j[3]] for j in jobs], [self._x_for_sim(j[4]) for j in jobs]))
         out = []
         for (eid, opts, vals, _, taken), sim in zip(jobs, sims):
-            r, prior, _ = self._project(residuals(self.exp, sim, self.sigma), taken)
+            r, prior, _ = self._project(residuals(self.exp, sim, self.sigma_t), taken)
             out.append((float(r @ r + prior @ prior), eid, opts, vals))
         return out
 
@@ -262,9 +336,11 @@ class Diagnosis:
         nz = len(z0)
         x = np.zeros(len(self.nuis.names))
         x[idx] = sol.x[nz:]
-        new = Fit(fit.label, effects_fn(sol.x[:nz]), free, x, sol.fun[:n], sol.fun[n:], dict(fit.param_std))
-        old_cost = float(fit.residual @ fit.residual + fit.prior @ fit.prior)
-        return new if float(new.residual @ new.residual + new.prior @ new.prior) < old_cost else fit
+        effects = effects_fn(sol.x[:nz])
+        (sim,) = self.ev.many(self._tasks([effects], [x], fine=True))
+        r, sp, fits = self.sensed(sim)
+        new = Fit(fit.label, effects, free, x, r, sol.fun[n:], dict(fit.param_std), sensor=fits, sensor_prior=sp)
+        return new if new.cost() < fit.cost() else fit
 
     def drop_one(self, fit: Fit) -> list[float]:
         """Chi-square of a multi-effect fit with each effect removed in turn (others unchanged)."""
@@ -274,6 +350,6 @@ class Diagnosis:
             variants_ = [(e.id, dict(e.options)) for e in rest]
             taken = self._taken(variants_)
             (sim,) = self.ev.many(self._tasks([rest], [self._x_for_sim(taken)]))
-            r, prior, _ = self._project(residuals(self.exp, sim, self.sigma), taken)
+            r, prior, _ = self._project(residuals(self.exp, sim, self.sigma_t), taken)
             out.append(float(r @ r + prior @ prior))
         return out

@@ -7,9 +7,18 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import norm
 
 from twin.diagnosis.experiment import Experiment
-from twin.diagnosis.rules import BATCH_SIZES, LOCATE_SIGMA, LOCATE_WINDOW_S, MERGE_GAP_S
+from twin.diagnosis.noise import ArNoise, fit_ar, whitened_chi2
+from twin.diagnosis.rules import (
+    EVENT_LEAD_S,
+    EVENT_TAIL_S,
+    LOCATE_SIGMA,
+    LOCATE_WINDOW_S,
+    MERGE_GAP_S,
+    SIGNIFICANCE_ALPHA,
+)
 
 
 def noise_sigma(y: np.ndarray) -> float:
@@ -26,27 +35,6 @@ def residuals(exp: Experiment, sim: dict | None, sigma: dict) -> np.ndarray:
     return np.concatenate([(exp.recording.channels[c] - sim[c]) / sigma[c] for c in exp.channels])
 
 
-def autocorrelation_time(r: np.ndarray) -> float:
-    """Integrated autocorrelation time by batch means: B var(mean of B samples) / var(r), the
-    largest over batch sizes of 10 to 200 samples (at least 1).
-
-    Batch means see the slow structure of a misfit, and are not fooled by the negative lag-one
-    correlation of an encoder speed (the difference of two quantized angles), which stops a
-    summed autocorrelation at its first lag."""
-    r = np.asarray(r, dtype=float)
-    var = float(np.var(r))
-    if var <= 0:
-        return 1.0
-    tau = 1.0
-    for b in BATCH_SIZES:
-        m = len(r) // b
-        if m < 10:
-            break
-        means = r[:m * b].reshape(m, b).mean(axis=1)
-        tau = max(tau, b * float(np.var(means)) / var)
-    return tau
-
-
 @dataclass(frozen=True)
 class Stats:
     chi2: float          # sum of squared normalized residuals (plus priors)
@@ -56,21 +44,52 @@ class Stats:
     bic_eff: float
 
 
-def effective_bic(exp: Experiment, r: np.ndarray, prior: np.ndarray, k: int, tau: dict) -> Stats:
+def noise_models(exp: Experiment, r: np.ndarray) -> dict[str, ArNoise]:
+    """Each channel's AR noise model, fitted to its part of the normalized residual ``r``."""
     n = len(exp.recording.time_s)
-    chi2_eff = 0.0
-    n_eff = 0.0
+    return {c: fit_ar(r[i * n:(i + 1) * n]) for i, c in enumerate(exp.channels)}
+
+
+def whitened(exp: Experiment, r: np.ndarray, noise: dict[str, ArNoise]) -> np.ndarray:
+    """The residual whitened channel by channel (white noise of unit sigma if the noise model
+    holds), zero over each channel's first AR-order samples so that times stay aligned."""
+    n = len(exp.recording.time_s)
+    out = np.zeros_like(r)
     for i, c in enumerate(exp.channels):
-        rc = r[i * n:(i + 1) * n]
-        chi2_eff += float(rc @ rc) / tau[c]
-        n_eff += n / tau[c]
-    chi2_eff += float(prior @ prior)
-    return Stats(float(r @ r + prior @ prior), tau, n_eff, k, chi2_eff + k * math.log(n_eff))
+        e = noise[c].whiten(r[i * n:(i + 1) * n])
+        out[(i + 1) * n - len(e):(i + 1) * n] = e
+    return out
 
 
-def channel_tau(exp: Experiment, r: np.ndarray) -> dict:
+def whitened_bic(exp: Experiment, r: np.ndarray, prior: np.ndarray, k: int, noise: dict[str, ArNoise]) -> Stats:
+    """BIC of a model under the coloured-noise model: chi-square of the whitened residual, plus the
+    priors, plus k ln N (N the whitened sample count). ``tau`` reports each channel's integrated
+    autocorrelation time."""
     n = len(exp.recording.time_s)
-    return {c: autocorrelation_time(r[i * n:(i + 1) * n]) for i, c in enumerate(exp.channels)}
+    chi2_w, n_w = 0.0, 0
+    for i, c in enumerate(exp.channels):
+        x, m = whitened_chi2(r[i * n:(i + 1) * n], noise[c])
+        chi2_w += x
+        n_w += m
+    tau = {c: noise[c].integrated_time() for c in exp.channels}
+    return Stats(float(r @ r + prior @ prior), tau, float(n_w), k, chi2_w + float(prior @ prior) + k * math.log(n_w))
+
+
+def engagement_windows(exp: Experiment, locks: tuple) -> list[tuple[float, float]]:
+    """Each shift's engagement window (t0, t1) in recording time: from EVENT_LEAD_S before its
+    command to EVENT_TAIL_S after its last lock (``locks``: from the nominal run; None where a lock
+    never closed, then from the command)."""
+    out = []
+    for s, t_lock in zip(exp.spec.shifts, tuple(locks) + (None,) * len(exp.spec.shifts)):
+        end = s.t_s if t_lock is None else max(t_lock, s.t_s)
+        out.append((s.t_s - EVENT_LEAD_S, end + EVENT_TAIL_S))
+    return out
+
+
+def significance_threshold(n_windows: float, alpha: float = SIGNIFICANCE_ALPHA) -> float:
+    """The smoothed-residual level that white noise exceeds anywhere in ``n_windows`` independent
+    windows with probability ``alpha`` (Bonferroni over both signs)."""
+    return float(norm.isf(alpha / (2.0 * max(n_windows, 1.0))))
 
 
 def locate(exp: Experiment, r: np.ndarray, *, sigma_threshold: float = LOCATE_SIGMA) -> list[dict]:

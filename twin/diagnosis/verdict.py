@@ -27,12 +27,14 @@ The steps (docs/diagnosis.md, "The method"):
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
 from twin.diagnosis.evaluate import simulate
 from twin.diagnosis.experiment import experiment
+from twin.diagnosis.measurement import SENSOR_PARAMS, sensor_findings
 from twin.diagnosis.params import Fit, Nuisance, with_nuisance
 from twin.diagnosis.result import (
     CalibrationParam,
@@ -46,18 +48,28 @@ from twin.diagnosis.result import (
     VerdictKind,
 )
 from twin.diagnosis.rules import (
+    EVENT_ALLOWANCE_SIGMA,
     EVIDENCE_MIN,
+    LOCATE_WINDOW_S,
+    MODEL_FORM_CHI2,
+    MODEL_FORM_WINDOW_SIGMA,
+    NUISANCE_BOUND,
     PAIR_RELATIVE,
     PAIR_TOP,
+    PLAUSIBLE_SIGMAS,
     REFINE_TOP,
     TIE_MARGIN,
-    UNEXPLAINED_CHI2,
-    UNEXPLAINED_FRACTION,
     UNEXPLAINED_MIN_S,
-    UNEXPLAINED_SIGMA,
 )
 from twin.diagnosis.search import Diagnosis
-from twin.diagnosis.stats import channel_tau, locate, noise_sigma, residuals
+from twin.diagnosis.stats import (
+    engagement_windows,
+    locate,
+    noise_sigma,
+    residuals,
+    significance_threshold,
+    whitened,
+)
 from twin.effects import EFFECTS
 from twin.io.scenario import Scenario
 
@@ -86,6 +98,20 @@ def _candidate(fit: Fit, base_score: float) -> Candidate:
 
 
 
+def plausibility_findings(dg: Diagnosis, fit: Fit) -> list[str]:
+    """A calibrated parameter further than PLAUSIBLE_SIGMAS tolerance sigmas from nominal, or at its
+    bound, and a sensor far from its prior: each a finding in words, never a silent nuisance."""
+    out = []
+    for name, x, s in zip(dg.nuis.names, fit.x_nuis, dg.nuis.sigma):
+        at_bound = abs(x) >= NUISANCE_BOUND * (1 - 1e-6)
+        if abs(x) > PLAUSIBLE_SIGMAS * s or at_bound:
+            what, _, member = name.partition(":")
+            out.append(f"the {member + ' ' if member else ''}{what} fits at {x:+.1%}{' (its bound)' if at_bound else ''}, "
+                       f"{abs(x) / s:.0f} sigma outside its tolerance of +-{s * math.sqrt(3):.0%}")
+    out += sensor_findings(fit.sensor or {}, sigmas=PLAUSIBLE_SIGMAS)
+    return out
+
+
 def _depends(eid: str) -> str:
     """What separates two effects that fit equally well: a change of condition one depends on."""
     return EFFECTS[eid].separated_by if eid in EFFECTS else "?"
@@ -98,13 +124,17 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
     dg = Diagnosis(scenario, recording_path, jobs=jobs, max_nfev=max_nfev, drive=drive)
     try:
         exp = dg.exp
-        sim_nom, r_nom = dg.nominal()
+        nom = dg.nominal()
+        sim_nom, r_nom = nom.sim, nom.residual
         mismatch = locate(exp, r_nom)
-        # noise structure: the autocorrelation of the calibrated twin's residual, refined below with
-        # the best model's (the whitest plausible residual)
-        dg.tau = {c: 1.0 for c in exp.channels}
+        # the event-model allowance: the noise inflated over each engagement by the model-form
+        # residual measured there on rigs of other form (twin.diagnosis.rules)
+        engagements = engagement_windows(exp, nom.locks)
+        dg.set_event_allowance(engagements, EVENT_ALLOWANCE_SIGMA)
         cal = dg.calibrate()
-        dg.tau = channel_tau(exp, cal.residual)
+        # noise structure: the AR model of the calibrated twin's residual, refined below with the
+        # best model's (the whitest plausible residual)
+        dg.set_noise(cal.residual)
         screened = sorted(dg.screen(), key=lambda s: s[0])
         best_by_variant = {}
         for chi2, eid, opts, vals in screened:
@@ -117,11 +147,11 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
             fits.append(dg.fit_candidate([(eid, opts)], [vals]))
         singles = fits[1:]
         # the best single, polished jointly with the whole calibration
-        best0 = min(singles, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
+        best0 = min(singles, key=lambda f: f.cost())
         polished = dg.polish(best0)
         fits[fits.index(best0)] = polished
         singles = fits[1:]
-        singles_sorted = sorted(singles, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
+        singles_sorted = sorted(singles, key=lambda f: f.cost())
         # pairs only where the best single still leaves a located mismatch
         leftover = [w for w in locate(exp, polished.residual) if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S]
         pair_fits = []
@@ -134,12 +164,12 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                                                    (fb.effects[0].id, dict(fb.effects[0].options))],
                                                   [dict(fa.effects[0].values), dict(fb.effects[0].values)]))
         if pair_fits:
-            bp = min(pair_fits, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
+            bp = min(pair_fits, key=lambda f: f.cost())
             pair_fits[pair_fits.index(bp)] = dg.polish(bp)
         fits += pair_fits
         # statistics on the effective sample count, tau from the best model's residual
         best_raw = min(fits, key=lambda f: float(f.residual @ f.residual))
-        dg.tau = channel_tau(exp, best_raw.residual)
+        dg.set_noise(best_raw.residual)
         for f in fits:
             f.stats = dg._stats(f)
         by_score = sorted(fits, key=lambda f: f.stats.bic_eff)
@@ -160,20 +190,24 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                 drops = dg.drop_one(best_pair)
                 if all((d - best_pair.stats.chi2) * ratio >= EVIDENCE_MIN for d in drops):
                     chosen = best_pair
-        nominal_peak = {}
-        for m in mismatch:
-            nominal_peak[m["channel"]] = max(nominal_peak.get(m["channel"], 0.0), m["peak_sigma"])
-        remaining = [w for w in locate(exp, chosen.residual, sigma_threshold=UNEXPLAINED_SIGMA)
-                     if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S
-                     and w["peak_sigma"] > UNEXPLAINED_FRACTION * nominal_peak.get(w["channel"], 0.0)]
+        # what the chosen model leaves: windows of its whitened residual that white noise would reach
+        # anywhere in the recording with probability below SIGNIFICANCE_ALPHA, as long as a shift's
+        # dynamics at least, and above what rigs of other form leave with no effect
         n = len(exp.recording.time_s)
-        reduced_chi2 = float(chosen.residual @ chosen.residual) / (n * len(exp.channels))
+        white = whitened(exp, chosen.residual, dg.noise)
+        w = max(1, round(LOCATE_WINDOW_S * exp.recording.meta.sample_rate_hz))
+        level = max(significance_threshold(len(exp.channels) * n / w), MODEL_FORM_WINDOW_SIGMA)
+        remaining = [m for m in locate(exp, white, sigma_threshold=level)
+                     if m["t_end_s"] - m["t_start_s"] >= UNEXPLAINED_MIN_S]
+        reduced_chi2 = float(white @ white) / max(1, int(np.count_nonzero(white)))
         verdict = chosen.label
         unexplained_note = None
-        if remaining or reduced_chi2 > UNEXPLAINED_CHI2:
-            unexplained_note = _describe_residual(remaining) + f"; reduced chi-square {reduced_chi2:.2f}"
+        if remaining or reduced_chi2 > MODEL_FORM_CHI2:
+            unexplained_note = (_describe_residual(remaining) + f" (whitened; significant above {level:.1f} sigma)"
+                                f"; whitened reduced chi-square {reduced_chi2:.2f}")
             if chosen is cal or remaining:
                 verdict = "unexplained"
+        findings = plausibility_findings(dg, chosen)
         # ties
         ties = []
         if chosen is not cal:
@@ -192,7 +226,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                         f"would separate them")
 
         def rms(r):
-            return {c: float(np.sqrt(np.mean(r[i * n:(i + 1) * n] ** 2)) * dg.sigma[c]) for i, c in enumerate(exp.channels)}
+            return {c: float(np.sqrt(np.mean((r[i * n:(i + 1) * n] * dg.sigma_t[c]) ** 2))) for i, c in enumerate(exp.channels)}
 
         candidates = {id(f): _candidate(f, base_score) for f in by_score}
         if verdict == "unexplained":
@@ -218,30 +252,41 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         arrays = {"t": exp.recording.time_s, "recording": dict(exp.recording.channels), "nominal": sim_nom,
                   "r_before": r_nom, "r_after": chosen.residual, "sigma": dg.sigma, "channels": exp.channels,
                   "shift_times": tuple(s.t_s for s in exp.spec.shifts)}
-        chosen_sims = dg.ev.many(dg._tasks([chosen.effects], [chosen.x_nuis]))
-        arrays["fitted"] = chosen_sims[0]
+        (chosen_sim,) = dg.ev.many(dg._tasks([chosen.effects], [chosen.x_nuis], fine=True))
+        arrays["fitted"] = dg.observed(chosen.sensor, chosen_sim) if chosen_sim is not None else sim_nom
+        parts.update(sensor_chain={c: f.to_json() for c, f in (chosen.sensor or {}).items()},
+                     noise_model={c: m.to_json() for c, m in dg.noise.items()}, findings=tuple(findings))
     finally:
         dg.close()
 
     validation = None
     if validate_path is not None:
-        validation = validate(scenario, validate_path, chosen.effects, dg.nuis, chosen.x_nuis, cal.x_nuis, drive)
+        validation = validate(scenario, validate_path, chosen.effects, dg.nuis, chosen.x_nuis, cal.x_nuis, drive,
+                              sensors=(sensor_values(cal), sensor_values(chosen)))
     return DiagnosisResult(**parts, validation=validation, wall_time_s=time.perf_counter() - t_start), arrays
 
 
+def sensor_values(fit: Fit) -> dict | None:
+    """A model's fitted sensors as channel -> (delay, filter, gain, offset), or None."""
+    if not fit.sensor:
+        return None
+    return {c: tuple(f.values[k] for k in SENSOR_PARAMS) for c, f in fit.sensor.items()}
+
+
 def validate(scenario: Scenario, path, effects, nuis: Nuisance, x_chosen, x_cal,
-             drive="controller") -> ValidationResult:
+             drive="controller", *, sensors=(None, None)) -> ValidationResult:
     """The fitted model applied unchanged to a held-out recording: RMS per channel before
-    (nominal twin), calibrated only, and after (calibration + fitted effects)."""
+    (nominal twin, documented sensors), calibrated only, and after (calibration + fitted effects),
+    each with the sensors fitted with it (``sensors``: the calibrated twin's, the chosen model's)."""
     exp = experiment(scenario, path, drive)
     sigma = {c: noise_sigma(exp.recording.channels[c]) for c in exp.channels}
     n = len(exp.recording.time_s)
 
-    def rms_of(effs, x):
-        sim = simulate(exp, effs, with_nuisance(exp.spec, nuis, x))
+    def rms_of(effs, x, sensor):
+        sim = simulate(exp, effs, with_nuisance(exp.spec, nuis, x), sensor=sensor)
         r = residuals(exp, sim, sigma)
         return {c: float(np.sqrt(np.mean(r[i * n:(i + 1) * n] ** 2)) * sigma[c]) for i, c in enumerate(exp.channels)}
 
     zero = np.zeros(len(nuis.names))
-    return ValidationResult(recording=str(path), rms_before=rms_of([], zero), rms_calibrated=rms_of([], x_cal),
-                            rms_after=rms_of(effects, x_chosen))
+    return ValidationResult(recording=str(path), rms_before=rms_of([], zero, None),
+                            rms_calibrated=rms_of([], x_cal, sensors[0]), rms_after=rms_of(effects, x_chosen, sensors[1]))
