@@ -57,6 +57,7 @@ class SteppedConfig:
     lock_threshold_rad_s: float = 0.04   # 2 w_s: the creep a holding torque below 0.96 T_s leaves is under it
     lock_steps: int = 5
     record_every: int = 5                 # steps between the trace's samples
+    overspeed_margin_rad_s: float = 20.0  # the drive trips when its speed leaves the set speed by |set| + this
 
 
 class _Plant:
@@ -168,6 +169,7 @@ class _Stepper:
         counts_prev = math.floor(d.qpos[p.drive_q] / self.quantum)
         rec_t, rec_in, rec_out, tick_t, tick_u = [], [], [], [], []
         warned = d.warning.number
+        trip = abs(ctl.set_speed_rad_s) + cfg.overspeed_margin_rad_s
         n = 0
         while n < n_total:
             if n % self.n_ctrl == 0:           # controller tick: measure, compute, apply the held value
@@ -190,6 +192,10 @@ class _Stepper:
                 rec_out.append(d.qpos[p.load_q])
                 if not (np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.qpos))) or np.any(warned):
                     raise TwinRunError(f"stepped rig: bad state or MuJoCo warning at t = {rec_t[-1]:.6f} s")
+                if abs(d.qvel[p.drive_dof] - ctl.set_speed_rad_s) > trip:
+                    raise TwinRunError(f"stepped rig: overspeed trip at t = {rec_t[-1]:.6f} s (drive at "
+                                       f"{d.qvel[p.drive_dof]:.4g} rad/s, set {ctl.set_speed_rad_s:.4g} rad/s): the "
+                                       f"rig's {cfg.control_rate_hz:g} Hz speed loop is unstable on this plant")
             if self.slipping:
                 self._friction(n)
                 mujoco.mj_step(m, d)
