@@ -296,6 +296,7 @@ def test_effect_shows_its_signature(variant):
     assert np.max(np.abs(rec.channels[channel] - base.channels[channel])) > 5 * sigma
 
 
+OUTPUT = "output"   # stands for the layout's output member
 HIGH = {   # the bank's strongest level of each effect, and the channel it acts on
     "velocity_jump": (({}, {"event_interval_s": 0.005}), "input_speed_rpm"),
     "shaft_compliance": (({"side": "input"}, {"stiffness_Nm_per_rad": 500.0, "damping_ratio": 0.2}), "input_speed_rpm"),
@@ -303,7 +304,7 @@ HIGH = {   # the bank's strongest level of each effect, and the channel it acts 
     "clutch_drag": (({}, {"drag_Nms_per_rad": 0.1}), "input_torque_Nm"),
     "clutch_lag": (({}, {"delay_s": 0.01, "ramp_s": 0.02}), "input_speed_rpm"),
     "bearing_friction": (({"member": "input"}, {"torque_Nm": 0.5}), "input_torque_Nm"),
-    "inertia_error": (({"member": "carrier"}, {"factor": 1.1}), "input_torque_Nm"),
+    "inertia_error": (({"member": OUTPUT}, {"factor": 1.1}), "input_torque_Nm"),
     "load_viscous": (({}, {"c_Nms_per_rad": 0.1}), "input_torque_Nm"),
     "sensor_delay": (({"channel": "input_speed_rpm"}, {"delay_s": 0.02}), "input_speed_rpm"),
 }
@@ -317,6 +318,8 @@ def test_every_supported_effect_shows_its_signature(variant):
     for eid, ((options, values), channel) in HIGH.items():
         if eid not in supported:
             continue
+        if options.get("member") == OUTPUT:
+            options = dict(options, member=scenario().layout.output)
         rec, _ = zoo.record(variant, scenario(), (effect(eid, options, **values),), seed=1, tol=EXACT)
         sigma = noise_sigma(base.channels[channel])
         assert np.max(np.abs(rec.channels[channel] - base.channels[channel])) > 5 * sigma, eid

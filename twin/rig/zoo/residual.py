@@ -43,16 +43,17 @@ def noise_sigma(y: np.ndarray) -> float:
     return float(np.median(np.abs(d - np.median(d))) / 0.6745 / math.sqrt(2)) or float(np.std(d) / math.sqrt(2))
 
 
-def record_on(variant: str, scenario, seed: int):
-    """A no-effect recording and its answer from a zoo variant or the bench."""
+def record_on(variant: str, scenario, seed: int, **options):
+    """A no-effect recording and its answer from a zoo variant (``options`` go to its record) or
+    the bench."""
     if variant == BENCH:
         from twin.rig.testbench import record_case
 
-        rec, answer, _ = record_case(scenario, (), seed=seed)
+        rec, answer, _ = record_case(scenario, (), seed=seed, **options)
         return rec, dict(answer, variant=BENCH)
     from twin.rig.zoo import record
 
-    return record(variant, scenario, (), seed=seed)
+    return record(variant, scenario, (), seed=seed, **options)
 
 
 def twin_channels(scenario, rec, answer: dict | None = None) -> dict[str, np.ndarray]:
@@ -91,13 +92,15 @@ def residual_stats(rec, sim: dict[str, np.ndarray]) -> dict[str, dict]:
     return out
 
 
-def model_form_residual(variant: str, scenario, seeds: Sequence[int], *, params: str = "truth") -> list[dict]:
-    """Rows (one per seed and channel) of the twin's residual on no-effect recordings of ``variant``."""
+def model_form_residual(variant: str, scenario, seeds: Sequence[int], *, params: str = "truth",
+                        **options) -> list[dict]:
+    """Rows (one per seed and channel) of the twin's residual on no-effect recordings of ``variant``
+    (``options``, e.g. a ``config``, go to the variant's record)."""
     if params not in ("truth", "nominal"):
         raise TwinInputError("model_form_residual", "params", f"expected 'truth' or 'nominal', got {params!r}")
     rows = []
     for seed in seeds:
-        rec, answer = record_on(variant, scenario, seed)
+        rec, answer = record_on(variant, scenario, seed, **options)
         stats = residual_stats(rec, twin_channels(scenario, rec, answer if params == "truth" else None))
         rows += [dict(variant=variant, seed=seed, channel=ch, params=params, **s) for ch, s in stats.items()]
     return rows
