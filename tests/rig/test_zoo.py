@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twin.effects.library import EffectInstance, check_instance, measure
+from twin.effects.library import EffectInstance, apply_effects, check_instance, measure
 from twin.errors import TwinInputError
 from twin.io.recording import read_recording, write_recording
 from twin.io.scenario import load_scenario
@@ -299,7 +299,7 @@ def test_effect_shows_its_signature(variant):
 OUTPUT = "output"   # stands for the layout's output member
 HIGH = {   # the bank's strongest level of each effect, and the channel it acts on
     "velocity_jump": (({}, {"event_interval_s": 0.005}), "input_speed_rpm"),
-    "shaft_compliance": (({"side": "input"}, {"stiffness_Nm_per_rad": 500.0, "damping_ratio": 0.2}), "input_speed_rpm"),
+    "shaft_compliance": (({"side": "output"}, {"stiffness_Nm_per_rad": 50.0, "damping_ratio": 0.05}), "input_torque_Nm"),
     "backlash": (({"side": "input"}, {"dead_band_rad": 0.02}), "input_speed_rpm"),
     "clutch_drag": (({}, {"drag_Nms_per_rad": 0.1}), "input_torque_Nm"),
     "clutch_lag": (({}, {"delay_s": 0.01, "ramp_s": 0.02}), "input_speed_rpm"),
@@ -367,3 +367,15 @@ def test_model_form_residual_rows():
     for r in rows:
         assert r["sigma"] > 0 and math.isfinite(r["peak_sigma"]) and r["rms_sigma"] > 0
         assert r["peak_shift"] in (0, 1, 2)
+
+
+def test_stepped_trips_when_its_speed_loop_is_unstable():
+    """A soft input shaft (a rotor mode near 115 Hz) destabilizes the 1 kHz loop with its delay;
+    the twin's continuous PI holds it. The rig trips instead of recording a runaway."""
+    from twin.errors import TwinRunError
+
+    soft = effect("shaft_compliance", {"side": "input"}, stiffness_Nm_per_rad=150.0, damping_ratio=0.05)
+    with pytest.raises(TwinRunError, match="overspeed trip"):
+        zoo.record("stepped", scenario(), (soft,), seed=1)
+    r = run(apply_effects(scenario().spec, (soft,)))
+    assert r.drive_speed.max() < 2 * scenario().spec.controller.set_speed_rad_s

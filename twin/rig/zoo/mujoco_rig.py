@@ -207,8 +207,8 @@ class _Stepper:
                 mujoco.mj_step(m, d, ahead)
                 n += ahead
         rec_t.append(self.t_start + n * self.h)
-        rec_in.append(d.qpos[p.drive_q])
-        rec_out.append(d.qpos[p.load_q])
+        rec_in.append(float(d.qpos[p.drive_q]))
+        rec_out.append(float(d.qpos[p.load_q]))
         trace = GridTrace(np.array(rec_t), np.array(rec_in), np.array(rec_out), np.array(tick_t), np.array(tick_u))
         return trace, self.log
 
@@ -216,7 +216,7 @@ class _Stepper:
         spec, p = self.spec, self.p
         t = self.t_start + n * self.h
         if what[0] == "shift":
-            _, cmd, i = what
+            _, cmd, _ = what
             before = {c for c, e in p.lock.items() if p.d.eq_active[e]} | set(self.slipping)
             after = set(spec.layout.gears[cmd.to])
             entry = {"command_s": cmd.t_s, "actuated_s": t, "to": cmd.to, "locked_s": {}, "slip_at_lock_rad_s": {}}
@@ -233,7 +233,7 @@ class _Stepper:
         if spec.clutch_model == "ideal" or spec.impulsive_interval_s is not None:
             if spec.impulsive_interval_s is not None:
                 p.m.eq_solref[p.lock[c]] = (spec.impulsive_interval_s / IMPULSIVE_TIMECONSTS, 1.0)
-            entry["slip_at_lock_rad_s"][c] = p.slip_speed(c)
+            entry["slip_at_lock_rad_s"][c] = float(p.slip_speed(c))
             entry["locked_s"][c] = t
             p.close_lock(c)
         else:
@@ -260,7 +260,7 @@ class _Stepper:
             s["below"] = s["below"] + 1 if abs(slip) < cfg.lock_threshold_rad_s else 0
             if s["below"] >= cfg.lock_steps:
                 s["entry"]["locked_s"][c] = self.t_start + n * self.h
-                s["entry"]["slip_at_lock_rad_s"][c] = slip
+                s["entry"]["slip_at_lock_rad_s"][c] = float(slip)
                 p.close_lock(c)
                 del self.slipping[c]
 

@@ -255,18 +255,11 @@ class _Run:
         train, cfg = self.train, self.cfg
         while self.t < t1:
             closed, slipping = self.closed, dict(self.slipping)
-            T, G = train.basis(closed)
+            T, _ = train.basis(closed)
             k = T.shape[1]
-
-            def rhs(tt, y):
-                v = T @ y[:k]
-                u = float(train.motor(v[train.i_in], y[k + 2]))
-                f = train.forces(tt, v, u, closed, slipping)
-                return np.concatenate([G @ f, [v[train.i_in], v[train.i_out], train.w_set - v[train.i_in]]])
-
             names = list(slipping)
             events = [self._slip_event(c, T, k, slipping[c][0]) for c in names]
-            sol = solve_ivp(rhs, (self.t, t1), np.concatenate([self.w, self.rest]), method=cfg.method, rtol=cfg.rtol,
+            sol = solve_ivp(self._rhs(closed, slipping), (self.t, t1), np.concatenate([self.w, self.rest]), method=cfg.method, rtol=cfg.rtol,
                             atol=cfg.atol, max_step=cfg.max_step_s, dense_output=True, events=events or None)
             if sol.status < 0:
                 raise TwinRunError(f"reduced_ode rig: the solver failed at t = {sol.t[-1]:.6f} s: {sol.message}")
@@ -280,6 +273,19 @@ class _Run:
             for i, c in enumerate(names):
                 if len(sol.t_events[i]):
                     self._zero_slip(c)
+
+    def _rhs(self, closed: frozenset, slipping: dict):
+        """d/dt [w, angle in, angle out, PI integral] with these locks closed and clutches slipping."""
+        train = self.train
+        T, G = train.basis(closed)
+        k = T.shape[1]
+
+        def rhs(t, y):
+            v = T @ y[:k]
+            u = float(train.motor(v[train.i_in], y[k + 2]))
+            f = train.forces(t, v, u, closed, slipping)
+            return np.concatenate([G @ f, [v[train.i_in], v[train.i_out], train.w_set - v[train.i_in]]])
+        return rhs
 
     def _slip_event(self, c: str, T: np.ndarray, k: int, direction: float):
         row = self.train.rows[c]
