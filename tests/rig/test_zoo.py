@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ast
 import functools
+import json
 import math
 from pathlib import Path
 
@@ -149,6 +150,7 @@ def test_perturbed_rig_within_tolerances(variant):
     assert any(params[k] != nominal[k] for k in nominal)
     assert all(abs(params[k] / nominal[k] - 1) <= 0.3 + 1e-12 for k in nominal if nominal[k])
     assert {"speed_latency_s", "torque_latency_s"} <= set(answer["truth"]["sensor"])
+    assert json.loads(json.dumps(answer))["variant"] == variant   # the answer key is plain data
 
 
 # ----- valid recordings ----------------------------------------------------------------------------
