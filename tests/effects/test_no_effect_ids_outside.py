@@ -4,7 +4,10 @@ module and read from it, so adding an effect is adding its module.
 
 A literal names an effect if it is the id (or starts with it, as ``"id:..."`` or ``"id[...]"``),
 or, for ids with an underscore (identifiers, not words of prose), contains it as a whole word.
-Docstrings are prose and are not checked; comments are not string literals."""
+Docstrings are prose and are not checked; comments are not string literals.
+
+The rig zoo (``twin/rig/zoo/``) is exempt: its rigs are written apart from the twin and build the
+effects they can show with physics of their own form, so each names the effects it emulates."""
 
 from __future__ import annotations
 
@@ -72,7 +75,7 @@ def f(i, k, eid, opts):
 def test_no_module_outside_the_effects_names_an_effect():
     offenders = []
     for path in sorted(TWIN_DIR.rglob("*.py")):
-        if (TWIN_DIR / "effects") in path.parents:
+        if (TWIN_DIR / "effects") in path.parents or (TWIN_DIR / "rig" / "zoo") in path.parents:
             continue
         offenders += [f"{path.relative_to(TWIN_DIR.parent)}:{line}: {name}"
                       for line, name in effect_names_in_literals(path.read_text())]

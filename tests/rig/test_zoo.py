@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twin.effects.library import EffectInstance, apply_effects, check_instance, measure
+from twin.effects import EffectInstance, apply_effects, check_instance, measure
 from twin.errors import TwinInputError
 from twin.io.recording import read_recording, write_recording
 from twin.io.scenario import load_scenario

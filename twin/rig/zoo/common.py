@@ -14,7 +14,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from twin.effects.library import EFFECTS, EffectInstance
+from twin.effects import EFFECTS, EffectInstance
 from twin.errors import TwinInputError
 from twin.io.recording import Recording, RecordingMeta
 from twin.units import RPM_PER_RAD_S, rad_s_from_rpm

@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-from twin.effects.library import EFFECTS, EffectInstance, apply_effects
+from twin.effects import EFFECTS, EffectInstance, apply_effects
 from twin.rig.testbench import DEFAULT_TRUTH_TIMESTEP_S, Tolerances
 from twin.rig.zoo import common
 from twin.rig.zoo.sensors import DaqChain, GridTrace, daq_channels, daq_draw

@@ -1,5 +1,5 @@
 """The ``stepped`` rig: the twin's MJCF plant (:func:`twin.model.mjcf.build_xml`, every library
-effect a physical MuJoCo element through :func:`twin.effects.library.apply_effects`) driven by a
+effect a physical MuJoCo element through :func:`twin.effects.apply_effects`) driven by a
 stepping loop of its own:
 
 * MuJoCo's RK4 integrator at 20 us (the bench runs the twin's semi-implicit Euler at 100 us), with
@@ -28,7 +28,7 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from twin.effects.library import EFFECTS, EffectInstance, apply_effects
+from twin.effects import EFFECTS, EffectInstance, apply_effects
 from twin.errors import TwinRunError
 from twin.model.mjcf import Numerics, build_xml, drive_joint, load_joint
 from twin.model.reduced import build_reduced

@@ -32,7 +32,7 @@ from typing import Sequence
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from twin.effects.library import EffectInstance
+from twin.effects import EffectInstance
 from twin.errors import TwinRunError
 from twin.model.reduced import build_reduced, jump_general
 from twin.rig.testbench import SensorChain, Tolerances

@@ -26,7 +26,7 @@ from typing import Sequence
 
 import numpy as np
 
-from twin.effects.library import measure
+from twin.effects import measure
 from twin.errors import TwinInputError
 from twin.model.layout import Params
 from twin.sim.run import run
