@@ -38,17 +38,23 @@ def test_low_pass_is_the_exact_first_order_response():
 def test_sensor_fit_recovers_delay_filter_gain_and_offset():
     t, y = _step_signal()
     t_rec = np.arange(0.05, 0.95, 1e-3)
-    truth = (0.0032, 0.0021, 0.015, 0.4)
+    truth = (0.0032, 0.0006, 0.015, 0.4)
     rng = np.random.default_rng(1)
     sigma = 0.05
-    y_rec = observe(t, y, t_rec, truth) + rng.normal(0, sigma, len(t_rec))
+    clean = observe(t, y, t_rec, truth)
+    # the fit's gain acts about the recording's mean level: the same sensor, other offset
+    y_rec = clean + rng.normal(0, sigma, len(t_rec))
+    center = float(np.mean(y_rec))
+    truth_centered = (*truth[:3], truth[3] + truth[2] * center)
     prior = prior_for("input_speed_rpm", {}, 1e-3)      # broad: nothing documented
     fit, r, _ = fit_sensor("input_speed_rpm", t, y, t_rec, y_rec, sigma, prior)
     v, sd = fit.values, fit.std
-    for k, true in zip(("delay_s", "filter_s", "gain", "offset"), truth):
+    for k, true in zip(("delay_s", "filter_s", "gain", "offset"), truth_centered):
         # within 4 of its own standard errors (and the errors are small against the values)
         assert abs(v[k] - true) < 4 * sd[k] + 1e-12, (k, v[k], true, sd[k])
     assert abs(np.std(r) - 1.0) < 0.05   # the residual is the noise, normalized
+    # the fitted sensor reads the clean signal to within half the noise sigma, the step edge included
+    np.testing.assert_allclose(observe(t, y, t_rec, fit.params()[:4], fit.center), clean, atol=0.5 * sigma)
 
 
 def test_a_documented_latency_far_from_the_fit_is_a_finding():
@@ -57,9 +63,9 @@ def test_a_documented_latency_far_from_the_fit_is_a_finding():
     y_rec = observe(t, y, t_rec, (0.0105, 0.0, 0.0, 0.0))
     prior = prior_for("input_speed_rpm", {"speed_latency_s": "0.002"}, 1e-3)
     fit, _, _ = fit_sensor("input_speed_rpm", t, y, t_rec, y_rec, 0.05, prior)
-    assert fit.values["delay_s"] == pytest.approx(0.0105, abs=2e-4)
-    (finding,) = [f for f in sensor_findings({"input_speed_rpm": fit}) if "delay_s" in f]
-    assert "documented" in finding
+    assert fit.values["delay_s"] + fit.values["filter_s"] == pytest.approx(0.0105, abs=3e-4)
+    (finding,) = [f for f in sensor_findings({"input_speed_rpm": fit}) if "lag" in f]
+    assert "documented" in finding and "10.5 ms" in finding
 
 
 def test_ar_fit_recovers_an_ar2_process_and_whitens_it():

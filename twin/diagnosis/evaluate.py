@@ -44,7 +44,7 @@ def simulate(exp: Experiment, effects: Sequence[EffectInstance], spec: RunSpec |
     m = measure(result, effects)
     t = exp.recording.time_s
     sensor = sensor or exp.sensor_means()
-    out = {ch: observe(m.t_s, m.channels[ch], t, sensor[ch]) for ch in exp.channels}
+    out = {ch: observe(m.t_s, m.channels[ch], t, sensor[ch][:4], *sensor[ch][4:]) for ch in exp.channels}
     if fine:
         out[FINE] = (m.t_s, {ch: np.asarray(m.channels[ch]) for ch in exp.channels})
         out[LOCKS] = tuple(float(result.t[max(r.k_locked.values())]) if len(r.k_locked) == len(r.oncoming) else None

@@ -4,9 +4,11 @@ A real rig does not read the twin's shaft speeds and motor torque as they are: e
 a sensor with its own latency, an anti-alias or averaging filter, a gain error and an offset. The
 diagnosis models each channel as
 
-    y_rec(t) = (1 + gain) * F_tau[y_twin](t - delay) + offset
+    y_rec(t) = c + (1 + gain) * (F_tau[y_twin](t - delay) - c) + offset
 
-with F_tau a first-order low-pass of time constant ``filter_s`` (exact discretisation on the twin's
+with c the channel's mean level in the recording (so that gain and offset do not trade against each
+other on a near-constant signal: the offset is the error at the mean level, the gain the error of
+the swings about it), F_tau a first-order low-pass of time constant ``filter_s`` (exact discretisation on the twin's
 own time grid), and estimates (delay, filter, gain, offset) per channel with Gaussian priors: what
 the recording documents (``speed_latency_s``, ``torque_latency_s``, ``speed_filter_s``,
 ``torque_filter_s``) where it does, a broad prior where it does not. None of these is missing
@@ -26,7 +28,7 @@ SENSOR_PARAMS = ("delay_s", "filter_s", "gain", "offset")
 
 # Priors (1 sigma) where the recording documents nothing, and how far a documented value is trusted.
 BROAD_DELAY_S = 0.005            # 5 ms: bus and DAQ latencies seen on rigs are a few ms
-BROAD_FILTER_S = 0.005           # 5 ms: anti-alias filters of 1 kHz DAQs are faster than this
+BROAD_FILTER_S = 0.001           # 1 ms: anti-alias filters of 1 kHz DAQs cut off above 160 Hz
 DOCUMENTED_DELAY_S = 0.0005      # a documented latency, to within 0.5 ms
 DOCUMENTED_FILTER_REL = 0.2      # a documented filter time constant, to within 20%
 GAIN_SIGMA = 0.02                # 2%: a calibrated speed or torque sensor
@@ -63,9 +65,14 @@ class SensorFit:
     values: dict
     std: dict
     prior: SensorPrior
+    center: float = 0.0   # the mean level the gain acts about
+
+    def params(self) -> tuple[float, float, float, float, float]:
+        """(delay, filter, gain, offset, center), as :func:`observe` takes them."""
+        return (*(self.values[k] for k in SENSOR_PARAMS), self.center)
 
     def to_json(self) -> dict:
-        return {"values": dict(self.values), "std": dict(self.std),
+        return {"values": dict(self.values), "std": dict(self.std), "center": self.center,
                 "prior_mean": dict(zip(SENSOR_PARAMS, map(float, self.prior.mean()))),
                 "prior_sigma": dict(zip(SENSOR_PARAMS, map(float, self.prior.sigma()))),
                 "documented": self.prior.documented}
@@ -105,12 +112,13 @@ def low_pass(y: np.ndarray, h: float, tau: float) -> np.ndarray:
     return out
 
 
-def observe(t_fine: np.ndarray, y_fine: np.ndarray, t_rec: np.ndarray, p) -> np.ndarray:
-    """The channel the sensor with parameters p = (delay, filter, gain, offset) reads at t_rec."""
-    delay, tau, gain, offset = p
+def observe(t_fine: np.ndarray, y_fine: np.ndarray, t_rec: np.ndarray, p, center: float = 0.0) -> np.ndarray:
+    """The channel the sensor with parameters p = (delay, filter, gain, offset) reads at t_rec;
+    the gain acts about ``center`` (the channel's mean level)."""
+    delay, tau, gain, offset = p[:4]
     h = float(t_fine[1] - t_fine[0])
     y = low_pass(np.asarray(y_fine, dtype=float), h, max(tau, 0.0))
-    return (1.0 + gain) * np.interp(t_rec - delay, t_fine, y) + offset
+    return center + (1.0 + gain) * (np.interp(t_rec - delay, t_fine, y) - center) + offset
 
 
 def fit_sensor(channel: str, t_fine: np.ndarray, y_fine: np.ndarray, t_rec: np.ndarray, y_rec: np.ndarray,
@@ -120,8 +128,10 @@ def fit_sensor(channel: str, t_fine: np.ndarray, y_fine: np.ndarray, t_rec: np.n
     mean, sd = prior.mean(), prior.sigma()
     sigma = np.broadcast_to(np.asarray(sigma, dtype=float), y_rec.shape)
 
+    center = float(np.mean(y_rec))
+
     def fun(p):
-        r = (y_rec - observe(t_fine, y_fine, t_rec, p)) / sigma
+        r = (y_rec - observe(t_fine, y_fine, t_rec, p, center)) / sigma
         return np.concatenate([r, (p - mean) / sd])
 
     lo = np.array([0.0, 0.0, -0.5, -np.inf])
@@ -149,20 +159,25 @@ def fit_sensor(channel: str, t_fine: np.ndarray, y_fine: np.ndarray, t_rec: np.n
         std = {k: float(math.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(SENSOR_PARAMS)}
     except (np.linalg.LinAlgError, ValueError):
         std = {k: float("nan") for k in SENSOR_PARAMS}
-    fit = SensorFit(channel=channel, values=dict(zip(SENSOR_PARAMS, map(float, sol.x))), std=std, prior=prior)
+    fit = SensorFit(channel=channel, values=dict(zip(SENSOR_PARAMS, map(float, sol.x))), std=std, prior=prior,
+                    center=center)
     return fit, sol.fun[:n], sol.fun[n:]
 
 
 def sensor_findings(fits: dict[str, SensorFit], *, sigmas: float = 3.0) -> list[str]:
-    """Sensor parameters more than ``sigmas`` prior sigmas from their prior mean, in words."""
+    """A sensor far from its prior, in words: its lag (delay plus filter time constant, which a
+    slow signal cannot tell apart), its gain or its offset more than ``sigmas`` prior sigmas off."""
     out = []
     for ch, f in fits.items():
         mean, sd = f.prior.mean(), f.prior.sigma()
-        for i, k in enumerate(SENSOR_PARAMS):
-            z = (f.values[k] - mean[i]) / sd[i]
-            if abs(z) > sigmas:
-                unit = {"delay_s": "s", "filter_s": "s", "gain": "", "offset": channel_unit(ch).replace("Nm", "N m")}[k]
-                out.append(f"{ch} sensor {k} fits at {f.values[k]:.4g} {unit}".rstrip()
-                           + f", {abs(z):.1f} sigma from its {'documented' if f.prior.documented else 'broad'} "
-                           f"prior {mean[i]:.4g}")
+        kind = "documented" if f.prior.documented else "broad"
+        lag, lag_prior = f.values["delay_s"] + f.values["filter_s"], mean[0] + mean[1]
+        lag_sd = math.hypot(sd[0], sd[1])
+        checks = [("lag", lag, lag_prior, lag_sd, "ms", 1e3),
+                  ("gain", f.values["gain"], mean[2], sd[2], "%", 1e2),
+                  ("offset", f.values["offset"], mean[3], sd[3], channel_unit(ch).replace("Nm", "N m"), 1.0)]
+        for name, v, m, s, unit, scale in checks:
+            if abs(v - m) > sigmas * s:
+                out.append(f"the {ch} sensor's {name} fits at {v * scale:.3g} {unit}, {abs(v - m) / s:.1f} sigma from "
+                           f"its {kind} prior {m * scale:.3g} {unit}")
     return out

@@ -242,6 +242,9 @@ class DiagnosisResult:
     sensor_chain: Mapping[str, Mapping] = field(default_factory=dict)
     noise_model: Mapping[str, Mapping] = field(default_factory=dict)   # channel -> its AR noise model
     findings: tuple[str, ...] = ()  # implausible calibration or sensor values, each in words
+    # what the chosen model leaves under the noise model: whitened reduced chi-square, the peak of its
+    # whitened smoothed residual, the significance level used, and the engagement windows
+    residual_level: Mapping[str, object] = field(default_factory=dict)
 
     @property
     def baseline(self) -> Candidate:
@@ -274,6 +277,7 @@ class DiagnosisResult:
             "sensor_chain": {c: dict(v) for c, v in self.sensor_chain.items()},
             "noise_model": {c: dict(v) for c, v in self.noise_model.items()},
             "findings": list(self.findings),
+            "residual_level": dict(self.residual_level),
         }
         if self.validation is not None:
             out["validation"] = self.validation.to_json()
@@ -303,5 +307,5 @@ class DiagnosisResult:
             validation=None if d.get("validation") is None else ValidationResult.from_json(d["validation"]),
             wall_time_s=float(d["wall_time_s"]),
             sensor_chain=dict(d.get("sensor_chain", {})), noise_model=dict(d.get("noise_model", {})),
-            findings=tuple(d.get("findings", ())),
+            findings=tuple(d.get("findings", ())), residual_level=dict(d.get("residual_level", {})),
         )

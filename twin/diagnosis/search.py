@@ -9,7 +9,7 @@ from scipy.optimize import least_squares
 
 from twin.diagnosis.evaluate import FINE, LOCKS, Evaluator
 from twin.diagnosis.experiment import experiment
-from twin.diagnosis.measurement import SENSOR_PARAMS, fit_sensor, observe
+from twin.diagnosis.measurement import fit_sensor, observe
 from twin.diagnosis.params import (
     Fit,
     effects_builder,
@@ -89,7 +89,7 @@ class Diagnosis:
         rs, ps, fits = [], [], {}
         for c in self.exp.channels:
             fit, r, p = fit_sensor(c, t_fine, ys[c], rec.time_s, rec.channels[c], self.sigma_t[c],
-                                   self.sensor_prior[c], start=self.sensor[c])
+                                   self.sensor_prior[c], start=self.sensor[c][:4])
             rs.append(r)
             ps.append(p)
             fits[c] = fit
@@ -100,7 +100,7 @@ class Diagnosis:
         if fits is None or FINE not in sim:
             return {c: sim[c] for c in self.exp.channels}
         t_fine, ys = sim[FINE]
-        return {c: observe(t_fine, ys[c], self.exp.recording.time_s, tuple(fits[c].values[k] for k in SENSOR_PARAMS))
+        return {c: observe(t_fine, ys[c], self.exp.recording.time_s, fits[c].params()[:4], fits[c].center)
                 for c in self.exp.channels}
 
     def _prior(self, x, nuis_idx=None):
@@ -121,7 +121,7 @@ class Diagnosis:
             run(self.exp.spec)   # raises the fault with its message
             raise TwinRunError("the nominal twin's run faulted")
         r, sp, fits = self.sensed(sim)
-        self.sensor = {c: tuple(f.values[k] for k in SENSOR_PARAMS) for c, f in fits.items()}
+        self.sensor = {c: f.params() for c, f in fits.items()}
         fit = Fit("none", [], [], x0, r, np.zeros(0), {}, sensor=fits, sensor_prior=sp)
         fit.sim = self.observed(fits, sim)
         fit.locks = sim[LOCKS]
@@ -198,7 +198,7 @@ class Diagnosis:
         (sim,) = self.ev.many(self._tasks([[]], [x], fine=True))
         r, sp, fits = self.sensed(sim)
         if fits is not None:
-            self.sensor = {c: tuple(f.values[k] for k in SENSOR_PARAMS) for c, f in fits.items()}
+            self.sensor = {c: f.params() for c, f in fits.items()}
         return Fit("none", [], [], x, r, prior, {}, sensor=fits, sensor_prior=sp)
 
     def _taken(self, variants_) -> list[int]:

@@ -34,7 +34,7 @@ import numpy as np
 
 from twin.diagnosis.evaluate import simulate
 from twin.diagnosis.experiment import experiment
-from twin.diagnosis.measurement import SENSOR_PARAMS, sensor_findings
+from twin.diagnosis.measurement import sensor_findings
 from twin.diagnosis.params import Fit, Nuisance, with_nuisance
 from twin.diagnosis.result import (
     CalibrationParam,
@@ -118,8 +118,11 @@ def _depends(eid: str) -> str:
 
 
 def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: int = 2,
-             max_nfev: int = 4, drive: str = "controller") -> tuple[DiagnosisResult, dict]:
-    """The whole diagnosis: (its result, whose ``to_json()`` is diagnosis.json; arrays for the plots)."""
+             max_nfev: int = 4, drive: str = "controller",
+             allowance: dict | None = None) -> tuple[DiagnosisResult, dict]:
+    """The whole diagnosis: (its result, whose ``to_json()`` is diagnosis.json; arrays for the plots).
+    ``allowance``: the event-model allowance per channel, by default the measured one
+    (EVENT_ALLOWANCE_SIGMA); twin.diagnosis.allowance measures it."""
     t_start = time.perf_counter()
     dg = Diagnosis(scenario, recording_path, jobs=jobs, max_nfev=max_nfev, drive=drive)
     try:
@@ -130,7 +133,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         # the event-model allowance: the noise inflated over each engagement by the model-form
         # residual measured there on rigs of other form (twin.diagnosis.rules)
         engagements = engagement_windows(exp, nom.locks)
-        dg.set_event_allowance(engagements, EVENT_ALLOWANCE_SIGMA)
+        dg.set_event_allowance(engagements, EVENT_ALLOWANCE_SIGMA if allowance is None else allowance)
         cal = dg.calibrate()
         # noise structure: the AR model of the calibrated twin's residual, refined below with the
         # best model's (the whitest plausible residual)
@@ -200,6 +203,8 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         remaining = [m for m in locate(exp, white, sigma_threshold=level)
                      if m["t_end_s"] - m["t_start_s"] >= UNEXPLAINED_MIN_S]
         reduced_chi2 = float(white @ white) / max(1, int(np.count_nonzero(white)))
+        smoothed = np.abs(np.concatenate([np.convolve(white[i * n:(i + 1) * n], np.ones(w) / w, mode="same")
+                                          for i in range(len(exp.channels))])) * math.sqrt(w)
         verdict = chosen.label
         unexplained_note = None
         if remaining or reduced_chi2 > MODEL_FORM_CHI2:
@@ -254,7 +259,10 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                   "shift_times": tuple(s.t_s for s in exp.spec.shifts)}
         (chosen_sim,) = dg.ev.many(dg._tasks([chosen.effects], [chosen.x_nuis], fine=True))
         arrays["fitted"] = dg.observed(chosen.sensor, chosen_sim) if chosen_sim is not None else sim_nom
-        parts.update(sensor_chain={c: f.to_json() for c, f in (chosen.sensor or {}).items()},
+        parts.update(residual_level={"whitened_reduced_chi2": reduced_chi2,
+                                     "whitened_peak_sigma": float(smoothed.max()) if smoothed.size else 0.0,
+                                     "significance_sigma": level, "engagements_s": [list(e) for e in engagements]},
+                     sensor_chain={c: f.to_json() for c, f in (chosen.sensor or {}).items()},
                      noise_model={c: m.to_json() for c, m in dg.noise.items()}, findings=tuple(findings))
     finally:
         dg.close()
@@ -270,7 +278,7 @@ def sensor_values(fit: Fit) -> dict | None:
     """A model's fitted sensors as channel -> (delay, filter, gain, offset), or None."""
     if not fit.sensor:
         return None
-    return {c: tuple(f.values[k] for k in SENSOR_PARAMS) for c, f in fit.sensor.items()}
+    return {c: f.params() for c, f in fit.sensor.items()}
 
 
 def validate(scenario: Scenario, path, effects, nuis: Nuisance, x_chosen, x_cal,

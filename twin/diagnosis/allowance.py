@@ -1,0 +1,124 @@
+"""Measure the model-form allowance of the diagnosis on no-effect recordings of rigs that differ
+from the twin in form (twin.rig.zoo), and check it on variants it was not measured on.
+
+Three numbers come out, each with the rule that turns the measurements into it:
+
+* ``EVENT_ALLOWANCE_SIGMA`` per channel: the calibrated twin's excess residual variance inside the
+  engagement windows, A^2 = mean(r^2) - 1 in noise-sigma units, the largest over the training
+  recordings (so the inflation covers every training rig, not their average);
+* ``MODEL_FORM_WINDOW_SIGMA``: with that allowance in place, the largest peak of the chosen
+  model's whitened, smoothed residual over the training recordings;
+* ``MODEL_FORM_CHI2``: likewise, the largest whitened reduced chi-square.
+
+No threshold is adjusted to any verdict: the numbers are the training rigs' own statistics, and
+the held-out variants are only compared with them.
+
+    python -m twin.diagnosis.allowance --train stepped,daq --held-out reduced_ode,bench --seeds 3 --out FILE
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from twin.diagnosis.search import Diagnosis
+from twin.diagnosis.stats import engagement_windows
+from twin.diagnosis.verdict import diagnose
+from twin.io.recording import write_recording
+from twin.io.scenario import load_scenario
+from twin.rig import zoo
+from twin.rig.testbench import record_case
+
+FIRST_SEED = 7000   # seeds apart from the bank's (2018 on)
+BENCH = "bench"     # the twin's own test bench (twin.rig.testbench), beside the zoo's variants
+
+
+def excess_variance(scenario, recording_path, *, jobs: int = 2) -> dict[str, float]:
+    """A^2 per channel: the calibrated twin's mean squared normalized residual inside the
+    engagement windows, less the noise's 1."""
+    dg = Diagnosis(scenario, recording_path, jobs=jobs)
+    try:
+        nom = dg.nominal()
+        windows = engagement_windows(dg.exp, nom.locks)
+        cal = dg.calibrate()
+        t = dg.exp.recording.time_s
+        inside = np.zeros(len(t), dtype=bool)
+        for t0, t1 in windows:
+            inside |= (t >= t0) & (t <= t1)
+        n = len(t)
+        return {c: float(np.mean(cal.residual[i * n:(i + 1) * n][inside] ** 2) - 1.0)
+                for i, c in enumerate(dg.exp.channels)}
+    finally:
+        dg.close()
+
+
+def _recordings(variant: str, scenario, seeds: int, folder: Path) -> list[Path]:
+    paths = []
+    for k in range(seeds):
+        if variant == BENCH:
+            rec, _, _ = record_case(scenario, (), seed=FIRST_SEED + k)
+        else:
+            rec, _ = zoo.record(variant, scenario, (), seed=FIRST_SEED + k)
+        path = folder / f"{variant}_{k}.csv"
+        write_recording(path, rec)
+        paths.append(path)
+    return paths
+
+
+def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: int, *, jobs: int = 2) -> dict:
+    """The allowance from the training variants, and every recording's statistics with it."""
+    scenario = load_scenario(scenario_name)
+    with tempfile.TemporaryDirectory(prefix="twin-allowance-") as tmp:
+        folder = Path(tmp)
+        train_paths = {v: _recordings(v, scenario, seeds, folder) for v in train}
+        held_paths = {v: _recordings(v, scenario, seeds, folder) for v in held_out}
+        excess = {v: [excess_variance(scenario, p, jobs=jobs) for p in ps] for v, ps in train_paths.items()}
+        channels = list(next(iter(next(iter(excess.values())))).keys())
+        allowance = {c: math.sqrt(max(0.0, max(e[c] for es in excess.values() for e in es))) for c in channels}
+        rows = []
+        for group, paths in (("train", train_paths), ("held-out", held_paths)):
+            for v, ps in paths.items():
+                for p in ps:
+                    result, _ = diagnose(scenario, p, jobs=jobs, allowance=allowance)
+                    lvl = result.residual_level
+                    rows.append({"group": group, "variant": v, "recording": p.name, "verdict": result.verdict.label,
+                                 "whitened_peak_sigma": lvl["whitened_peak_sigma"],
+                                 "whitened_reduced_chi2": lvl["whitened_reduced_chi2"],
+                                 "significance_sigma": lvl["significance_sigma"],
+                                 "wall_time_s": result.wall_time_s})
+    trained = [r for r in rows if r["group"] == "train"]
+    return {"scenario": scenario_name, "train": train, "held_out": held_out, "seeds": seeds,
+            "excess_variance": excess,
+            "EVENT_ALLOWANCE_SIGMA": allowance,
+            "MODEL_FORM_WINDOW_SIGMA": max(r["whitened_peak_sigma"] for r in trained),
+            "MODEL_FORM_CHI2": max(r["whitened_reduced_chi2"] for r in trained),
+            "rows": rows}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m twin.diagnosis.allowance", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument("--scenario", default="bench_base", help="the experiment the rigs record")
+    ap.add_argument("--train", default="stepped,daq", help="variants the allowance is measured on")
+    ap.add_argument("--held-out", default="reduced_ode,bench", help="variants it is only checked on (bench: the "
+                    "twin's own test bench)")
+    ap.add_argument("--seeds", type=int, default=3, help="no-effect recordings per variant")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes per diagnosis")
+    ap.add_argument("--out", help="also write the measurement as JSON here")
+    args = ap.parse_args(argv)
+    out = measure(args.scenario, args.train.split(","), [v for v in args.held_out.split(",") if v],
+                  args.seeds, jobs=args.jobs)
+    text = json.dumps(out, indent=2)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
