@@ -8,7 +8,10 @@ Three numbers come out, each with the rule that turns the measurements into it:
   recordings (so the inflation covers every training rig, not their average);
 * ``MODEL_FORM_WINDOW_SIGMA``: with that allowance in place, the largest peak of the chosen
   model's whitened, smoothed residual over the training recordings;
-* ``MODEL_FORM_CHI2``: likewise, the largest whitened reduced chi-square.
+* ``MODEL_FORM_CHI2``: likewise, the largest whitened reduced chi-square;
+* ``MODEL_FORM_EVIDENCE``: likewise, the largest evidence (BIC units over the calibrated twin) that
+  any effect of the library gains on a recording with no effect: what a difference of form alone
+  buys. An effect must gain more than that to be named.
 
 No threshold is adjusted to any verdict: the numbers are the training rigs' own statistics, and
 the held-out variants are only compared with them.
@@ -86,7 +89,10 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
                 for p in ps:
                     result, _ = diagnose(scenario, p, jobs=jobs, allowance=allowance)
                     lvl = result.residual_level
+                    best = max((c for c in result.candidates if c.effects), key=lambda c: c.score, default=None)
                     rows.append({"group": group, "variant": v, "recording": p.name, "verdict": result.verdict.label,
+                                 "best_effect": best.label if best else None,
+                                 "best_evidence": best.score if best else 0.0,
                                  "whitened_peak_sigma": lvl["whitened_peak_sigma"],
                                  "whitened_reduced_chi2": lvl["whitened_reduced_chi2"],
                                  "significance_sigma": lvl["significance_sigma"],
@@ -97,6 +103,7 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
             "EVENT_ALLOWANCE_SIGMA": allowance,
             "MODEL_FORM_WINDOW_SIGMA": max(r["whitened_peak_sigma"] for r in trained),
             "MODEL_FORM_CHI2": max(r["whitened_reduced_chi2"] for r in trained),
+            "MODEL_FORM_EVIDENCE": max(r["best_evidence"] for r in trained),
             "rows": rows}
 
 

@@ -52,6 +52,7 @@ from twin.diagnosis.rules import (
     EVIDENCE_MIN,
     LOCATE_WINDOW_S,
     MODEL_FORM_CHI2,
+    MODEL_FORM_EVIDENCE,
     MODEL_FORM_WINDOW_SIGMA,
     NUISANCE_BOUND,
     PAIR_RELATIVE,
@@ -182,16 +183,17 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         best_pair = min(pairs, key=lambda f: f.stats.bic_eff) if pairs else None
 
         chosen = cal
-        if best_single is not None and base_score - best_single.stats.bic_eff >= EVIDENCE_MIN:
+        evidence_min = max(EVIDENCE_MIN, MODEL_FORM_EVIDENCE)
+        if best_single is not None and base_score - best_single.stats.bic_eff >= evidence_min:
             chosen = best_single
             single_gain = base_score - best_single.stats.bic_eff
             if best_pair is not None and best_single.stats.bic_eff - best_pair.stats.bic_eff >= max(
-                    EVIDENCE_MIN, PAIR_RELATIVE * single_gain):
+                    evidence_min, PAIR_RELATIVE * single_gain):
                 # each effect of the pair must earn its place: removing it must cost the evidence
                 per_dof = best_pair.stats.bic_eff - best_pair.stats.chi2   # k ln(N_eff) and tau factors
                 ratio = (best_pair.stats.bic_eff - per_dof) / max(best_pair.stats.chi2, 1e-12)
                 drops = dg.drop_one(best_pair)
-                if all((d - best_pair.stats.chi2) * ratio >= EVIDENCE_MIN for d in drops):
+                if all((d - best_pair.stats.chi2) * ratio >= evidence_min for d in drops):
                     chosen = best_pair
         # what the chosen model leaves: windows of its whitened residual that white noise would reach
         # anywhere in the recording with probability below SIGNIFICANCE_ALPHA, as long as a shift's
