@@ -1,8 +1,12 @@
-"""The one exception type the command line turns into a one-line message and exit code 2."""
+"""The exceptions the command line turns into a one-line message: bad input (exit code 2) and a
+fault during a run (exit code 3)."""
 
 from __future__ import annotations
 
 import difflib
+
+EXIT_INPUT = 2   # bad input: nothing was done
+EXIT_RUN = 3     # a fault during a run: nothing was written
 
 
 class TwinInputError(Exception):
@@ -33,7 +37,25 @@ class TwinRunError(Exception):
     """A fault during a run (MuJoCo warning, non-finite state): time, member and what happened."""
 
 
+def closest(name: str, known) -> str | None:
+    """The known name closest to ``name``, or None when none is close.
+
+    A name is compared whole and with the start of each known name as long as itself, ignoring
+    case, so that a misspelt stem finds the name with its unit suffix ('stifness' finds
+    'stiffness_Nm_per_rad')."""
+    name = str(name)
+    best, best_score = None, 0.0
+    for k in map(str, known):
+        a, b = name.lower(), k.lower()
+        score = difflib.SequenceMatcher(None, a, b).ratio()
+        if len(b) > len(a) >= 4:
+            score = max(score, difflib.SequenceMatcher(None, a, b[:len(a) + 1]).ratio() - 0.05)
+        if score > best_score:
+            best, best_score = k, score
+    return best if best_score >= 0.6 else None
+
+
 def near_miss(name: str, known) -> str:
     """A ' (did you mean X?)' suffix for an unknown name, or '' when nothing is close."""
-    match = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
-    return f" (did you mean '{match[0]}'?)" if match else ""
+    match = closest(name, known)
+    return f" (did you mean '{match}'?)" if match is not None else ""

@@ -8,6 +8,7 @@ from types import MappingProxyType
 from twin.errors import TwinInputError, near_miss
 from twin.io.config import read_toml, require
 from twin.model.controller import Controller
+from twin.model.mjcf import build_xml
 from twin.model.layout import (
     CLUTCH_KINDS,
     Clutch,
@@ -32,6 +33,11 @@ def load_layout(name_or_path: str | Path) -> Layout:
     path = Path(name_or_path)
     if not path.suffix:
         path = MODELS_DIR / str(name_or_path) / "layout.toml"
+        if not path.exists() and len(Path(name_or_path).parts) == 1:
+            models = list_models()
+            raise TwinInputError(str(path), "model", f"unknown model '{name_or_path}'"
+                                 f"{near_miss(str(name_or_path), models)}; expected one of the models in models/: "
+                                 f"{', '.join(models)}")
     where = str(path)
     raw = read_toml(path, "layout file", "models/<name>/layout.toml", field="model")
 
@@ -118,3 +124,12 @@ def load_layout(name_or_path: str | Path) -> Layout:
     return layout
 
 
+def model_file(layout: Layout) -> Path:
+    """The generated MJCF kept beside the layout: ``models/<name>/<name>.xml``."""
+    return MODELS_DIR / layout.name / f"{layout.name}.xml"
+
+
+def model_xml(layout: Layout) -> str:
+    """The MJCF of ``layout`` at its nominal parameters, in its first gear (what :func:`model_file` holds)."""
+    return build_xml(layout, layout.nominal(), gains=layout.controller,
+                     active_clutches=layout.gears[next(iter(layout.gears))])

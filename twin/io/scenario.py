@@ -112,6 +112,10 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     path = resolve_scenario_path(name_or_path)
     where = str(path)
+    if not (path.exists() or path.is_symlink()) and not path.suffix and len(path.parts) == 1:
+        names = [p.stem for p in list_scenarios()]
+        raise TwinInputError(where, "file", f"no such scenario file or name{near_miss(where, names)}; expected a "
+                             f".toml path or one of the scenarios in scenarios/: {', '.join(names)}")
     raw = read_toml(path, "scenario file", "a .toml path or a name in scenarios/")
     return parse_scenario(raw, where, path)
 

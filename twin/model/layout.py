@@ -167,6 +167,15 @@ def check_params(layout: Layout, params: Mapping[str, float], where: str) -> Non
             raise TwinInputError(where, field_name, f"expected a value >= 0 in {p.unit}, got {value}")
         if p.unit in _COUNT_UNITS and not (value >= 1 and float(value).is_integer()):
             raise TwinInputError(where, field_name, f"expected a whole number >= 1, got {value}")
+    for member in layout.members:   # each gear is a disk of its radius and axial inertia (twin.model.mjcf)
+        for g in member.gears:
+            izz, radius = params[g.inertia], params[g.radius]
+            mass = 2.0 * izz / radius / radius   # (radius**2 underflows to 0 for a tiny radius)
+            if not MIN_MASS_OR_INERTIA <= mass < math.inf:
+                raise TwinInputError(where, f"params.{g.radius}", f"expected a radius that gives {g.name}, a disk of "
+                                     f"{g.inertia} = {izz:g} kg m^2, a mass of at least {MIN_MASS_OR_INERTIA:g} kg "
+                                     f"(2 {g.inertia} / {g.radius}^2; MuJoCo refuses lighter moving bodies), "
+                                     f"got {g.radius} = {radius:g} m")
     for s in layout.pgs:
         r_s, r_p, r_r = params[s.r_s], params[s.r_p], params[s.r_r]
         n = params["n_planets"]
@@ -191,7 +200,11 @@ def resolve_params(layout: Layout, overrides: Mapping[str, object], where: str) 
                                  f"expected one of {', '.join(values)}")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise TwinInputError(where, f"params.{key}", f"expected a number in {layout.parameters[key].unit}, got {value!r}")
-        values[key] = float(value)
+        try:
+            values[key] = float(value)
+        except OverflowError:   # an integer of hundreds of digits
+            raise TwinInputError(where, f"params.{key}", f"expected a finite number in {layout.parameters[key].unit}, "
+                                 f"got an integer of {len(str(abs(value)))} digits") from None
     params = Params(values)
     check_params(layout, params, where)
     return params
