@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from typing import Sequence
 
 import numpy as np
@@ -12,8 +11,10 @@ from twin.diagnosis.params import nuisance_for, with_nuisance
 from twin.effects import EffectInstance, apply_effects, check_instance, measure
 from twin.errors import TwinRunError
 from twin.io.scenario import load_scenario
+from twin.progress import NULL
 from twin.sim.run import run
 from twin.sim.spec import RunSpec
+from twin.sim.workers import map_tasks, worker_pool
 
 # ----- simulation workers -------------------------------------------------------------------------
 _W: dict = {}
@@ -61,10 +62,10 @@ class Evaluator:
         self.exp, self.layout, self.jobs = exp, layout, jobs
         self.count = 0
         self.pool = None
+        self.progress = NULL   # batches of simulations are counted here
         _W["exp"], _W["layout"] = exp, layout   # single evaluations run here
         if jobs > 1:
-            self.pool = ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker,
-                                            initargs=(exp.scenario_path, exp.recording_path, exp.drive))
+            self.pool = worker_pool(jobs, _init_worker, (exp.scenario_path, exp.recording_path, exp.drive))
 
     def close(self):
         if self.pool:
@@ -72,6 +73,7 @@ class Evaluator:
 
     def many(self, tasks: list) -> list:
         self.count += len(tasks)
-        if self.pool and len(tasks) > 1:
-            return list(self.pool.map(_eval_task, tasks))
-        return [_eval_task(t) for t in tasks]
+        if len(tasks) == 1:
+            return [_eval_task(tasks[0])]
+        with self.progress.task("simulations", total=len(tasks), unit="sim") as task:
+            return map_tasks(self.pool, _eval_task, tasks, task)

@@ -49,6 +49,7 @@ from twin.diagnosis.search import Diagnosis
 from twin.diagnosis.stats import channel_tau, locate, noise_sigma, residuals
 from twin.effects import EFFECTS
 from twin.io.scenario import Scenario
+from twin.progress import progress_of
 
 
 def _describe_residual(windows: list[dict]) -> str:
@@ -67,20 +68,26 @@ def _depends(eid: str) -> str:
 
 
 def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: int = 2,
-             max_nfev: int = 4, drive: str = "controller") -> tuple[dict, dict]:
-    """The whole diagnosis: (what diagnosis.json holds, arrays for the plots)."""
+             max_nfev: int = 4, drive: str = "controller", progress=None) -> tuple[dict, dict]:
+    """The whole diagnosis: (what diagnosis.json holds, arrays for the plots). ``progress``
+    (:mod:`twin.progress`) counts its stages and, within them, the batches of simulations."""
     t_start = time.perf_counter()
     dg = Diagnosis(scenario, recording_path, jobs=jobs, max_nfev=max_nfev, drive=drive)
+    stages = progress_of(progress).task("diagnosis", total=7 + (validate_path is not None), unit="stage")
+    dg.ev.progress = progress_of(progress)
     try:
         exp = dg.exp
         sim_nom, r_nom = dg.nominal()
         mismatch = locate(exp, r_nom)
+        stages.update(1, done="nominal", simulations=dg.ev.count)
         # noise structure: the autocorrelation of the calibrated twin's residual, refined below with
         # the best model's (the whitest plausible residual)
         dg.tau = {c: 1.0 for c in exp.channels}
         cal = dg.calibrate()
         dg.tau = channel_tau(exp, cal.residual)
+        stages.update(1, done="calibration", simulations=dg.ev.count)
         screened = sorted(dg.screen(), key=lambda s: s[0])
+        stages.update(1, done="screening", simulations=dg.ev.count)
         best_by_variant = {}
         for chi2, eid, opts, vals in screened:
             key = (eid, tuple(sorted(opts.items())))
@@ -91,12 +98,14 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         for chi2, eid, opts, vals in ranked[:REFINE_TOP]:
             fits.append(dg.fit_candidate([(eid, opts)], [vals]))
         singles = fits[1:]
+        stages.update(1, done="refits", simulations=dg.ev.count)
         # the best single, polished jointly with the whole calibration
         best0 = min(singles, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
         polished = dg.polish(best0)
         fits[fits.index(best0)] = polished
         singles = fits[1:]
         singles_sorted = sorted(singles, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
+        stages.update(1, done="polish", simulations=dg.ev.count)
         # pairs only where the best single still leaves a located mismatch
         leftover = [w for w in locate(exp, polished.residual) if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S]
         pair_fits = []
@@ -112,6 +121,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
             bp = min(pair_fits, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
             pair_fits[pair_fits.index(bp)] = dg.polish(bp)
         fits += pair_fits
+        stages.update(1, done="pairs", simulations=dg.ev.count)
         # statistics on the effective sample count, tau from the best model's residual
         best_raw = min(fits, key=lambda f: float(f.residual @ f.residual))
         dg.tau = channel_tau(exp, best_raw.residual)
@@ -196,12 +206,15 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                   "r_before": r_nom, "r_after": chosen.residual, "sigma": dg.sigma, "channels": exp.channels}
         chosen_sims = dg.ev.many(dg._tasks([chosen.effects], [chosen.x_nuis]))
         arrays["fitted"] = chosen_sims[0]
+        stages.update(1, done="verdict", simulations=dg.ev.count)
     finally:
         dg.close()
 
     if validate_path is not None:
         result["validation"] = validate(scenario, validate_path, chosen.effects, dg.nuis, chosen.x_nuis, cal.x_nuis,
                                         drive)
+        stages.update(1, done="validation")
+    stages.close()
     result["wall_time_s"] = time.perf_counter() - t_start
     return result, arrays
 

@@ -3,6 +3,8 @@ and non-finite states."""
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import mujoco
 import numpy as np
 
@@ -48,3 +50,29 @@ def check_warnings(d: mujoco.MjData, m: mujoco.MjModel, k: int, h: float) -> Non
 def quiet_warning(message: str) -> None:
     """MuJoCo's default handler prints to the terminal and appends to MUJOCO_LOG.TXT in the current
     folder; the run reports every warning itself, from d.warning."""
+
+
+@contextmanager
+def quiet_mujoco():
+    """Within: MuJoCo neither prints nor writes its log file (MUJOCO_LOG.TXT in the current folder).
+
+    Two ways out of MuJoCo are closed: the warning handler (:func:`quiet_warning`) and, in MuJoCo
+    4, its logger, which writes some warnings (a singular inertia matrix) to the terminal and the
+    log file besides calling the handler. Warnings still reach ``d.warning``, from which the run
+    reports them (:func:`check_warnings`); errors raise, and :func:`twin.sim.run.run` turns them
+    into a :class:`TwinRunError`. Everything is restored on the way out."""
+    previous_handler = mujoco.get_mju_user_warning()
+    log = getattr(mujoco, "MjLogConfig", None)
+    config = log.get() if log is not None else None
+    previous_log = (config.logto_console, config.logto_file) if config is not None else None
+    if config is not None:
+        config.logto_console = config.logto_file = False
+        config.set()
+    mujoco.set_mju_user_warning(quiet_warning)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous_handler)
+        if config is not None:
+            config.logto_console, config.logto_file = previous_log
+            config.set()

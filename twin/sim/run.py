@@ -23,17 +23,32 @@ import numpy as np
 from twin.errors import TwinRunError
 from twin.model.mjcf import ModelMods, build_xml, drive_joint, load_joint
 from twin.model.reduced import ReducedModel, build_reduced
-from twin.sim.faults import CHECK_EVERY, check_warnings, quiet_warning
+from twin.progress import progress_of
+from twin.sim.faults import CHECK_EVERY, check_warnings, quiet_mujoco
 from twin.sim.spec import RunResult, RunSpec, ShiftRecord, StateEvent
 
 IMPULSIVE_TIMECONSTS = 6.0
 
 
+def _first_line(exc: Exception) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0].removeprefix("Error: ")
+
+
 def compile_model(spec: RunSpec) -> mujoco.MjModel:
+    """The spec's MJCF compiled; a model MuJoCo refuses raises :class:`TwinRunError` (and stays a
+    ValueError for callers that catch that)."""
     closed = spec.layout.gears[spec.initial_gear]
     xml = build_xml(spec.layout, spec.params, gains=spec.controller, numerics=spec.numerics, active_clutches=closed,
                     mods=spec.mods)
-    return mujoco.MjModel.from_xml_string(xml)
+    try:
+        with quiet_mujoco():   # the compiler steps the model too (mj_setConst), and may warn
+            return mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:
+        raise ModelRefused(f"MuJoCo refused the model: {_first_line(exc)}") from None
+
+
+class ModelRefused(TwinRunError, ValueError):
+    """MuJoCo's compiler refused the generated model (parameters it cannot simulate)."""
 
 
 class _Plant:
@@ -125,26 +140,27 @@ def _steps(t: float, h: float) -> int:
     return int(math.ceil(t / h - 1e-9))
 
 
-def run(spec: RunSpec) -> RunResult:
+def run(spec: RunSpec, *, progress=None) -> RunResult:
+    """Run ``spec``; ``progress`` (:mod:`twin.progress`) is told the simulated time as it passes."""
     layout = spec.layout
     if spec.controller.kd != 0:
         raise ValueError("controller.kd: the twin's controller is PI; expected kd = 0")
     reduced = build_reduced(layout, spec.params)
-    model = compile_model(spec)
-    # no auto-reset: a state MuJoCo finds bad stays as the step left it, and the run stops there
-    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-    plant = _Plant(model, reduced, spec.mods)
-    d = mujoco.MjData(model)
-    warned = d.warning.number          # a view: any MuJoCo warning shows here at once
-    previous_handler = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(quiet_warning)
-    try:
-        return _run(spec, reduced, model, plant, d, warned)
-    finally:
-        mujoco.set_mju_user_warning(previous_handler)
+    with quiet_mujoco():
+        model = compile_model(spec)
+        # no auto-reset: a state MuJoCo finds bad stays as the step left it, and the run stops there
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        plant = _Plant(model, reduced, spec.mods)
+        d = mujoco.MjData(model)
+        warned = d.warning.number          # a view: any MuJoCo warning shows here at once
+        with progress_of(progress).task("simulated", total=float(spec.duration_s), unit="s") as task:
+            try:
+                return _run(spec, reduced, model, plant, d, warned, task)
+            except mujoco.FatalError as exc:
+                raise TwinRunError(f"MuJoCo error at t = {d.time:.6f} s: {_first_line(exc)}; the run was stopped") from None
 
 
-def _run(spec, reduced, model, plant, d, warned) -> RunResult:
+def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
     layout, h = spec.layout, spec.timestep_s
     clean = warned.tobytes()           # comparing bytes costs 0.15 us a step, warned.any() 0.75 us
     n_steps = int(round(spec.duration_s / h))
@@ -323,6 +339,7 @@ def _run(spec, reduced, model, plant, d, warned) -> RunResult:
                     has_row, rows_sel = rows >= 0, rows[rows >= 0]
         if (k + 1) % CHECK_EVERY == 0 or k + 1 == n_steps:
             _check(d, plant, k + 1, h)
+            task.update(h * (CHECK_EVERY if (k + 1) % CHECK_EVERY == 0 else (k + 1) % CHECK_EVERY))
 
     dof = plant.dof
     qvel = qvel_all[:, dof]

@@ -1,0 +1,50 @@
+"""Worker processes for batches of simulations (the bank, the diagnosis).
+
+Workers ignore Ctrl-C: it is the parent's to handle. When the parent stops a batch (Ctrl-C, or a
+task that raised), the tasks not yet started are cancelled and the workers ended at once, so that
+the command ends promptly and no worker prints a traceback of its own.
+"""
+
+from __future__ import annotations
+
+import signal
+from concurrent.futures import ProcessPoolExecutor
+from typing import Callable, Iterable
+
+from twin.progress import Task
+
+
+def _init(initializer, initargs) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if initializer is not None:
+        initializer(*initargs)
+
+
+def worker_pool(jobs: int, initializer: Callable | None = None, initargs: tuple = ()) -> ProcessPoolExecutor:
+    """A pool of ``jobs`` processes whose workers ignore Ctrl-C."""
+    return ProcessPoolExecutor(max_workers=jobs, initializer=_init, initargs=(initializer, initargs))
+
+
+def stop(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and end the workers now (what they are running is lost)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())   # shutdown() forgets them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.terminate()
+
+
+def map_tasks(pool: ProcessPoolExecutor | None, fn: Callable, tasks: Iterable, task: Task | None = None) -> list:
+    """``[fn(t) for t in tasks]`` in the pool (here without one), in order; ``task`` advances by
+    one per result. On any exception the pool is stopped (:func:`stop`) and the exception raised."""
+    out = []
+    try:
+        results = pool.map(fn, tasks) if pool is not None else map(fn, tasks)
+        for r in results:
+            out.append(r)
+            if task is not None:
+                task.update(1)
+    except BaseException:
+        if pool is not None:
+            stop(pool)
+        raise
+    return out
