@@ -4,6 +4,8 @@ figure cleanup. Runs are cached per session: several tests read the same run."""
 from __future__ import annotations
 
 import functools
+import os
+from pathlib import Path
 
 import pytest
 
@@ -13,6 +15,11 @@ from twin.model.reduced import build_reduced
 from twin.sim.run import run
 from twin.sim.spec import RunSpec, ShiftCommand
 from twin.units import rad_s_from_rpm
+
+# Subprocesses (python -m twin, the console script) import this checkout's twin, whatever else is
+# installed in the environment.
+ROOT = Path(__file__).resolve().parent.parent
+os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])
 
 # A short scenario for command-line tests: steady gear 1, ideal upshift at 0.1 s, 0.3 s long.
 SHORT_SCENARIO = """

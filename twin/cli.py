@@ -1,116 +1,91 @@
-"""The command line: ``python -m twin`` or ``twin``.
+"""The command line: ``python -m twin`` or ``twin``. Argument parsing, dispatch and error handling
+only: each command calls the library function that does its work and prints what it returns.
 
 Bad input ends in one line, ``twin: error: <file>: <field>: <what was expected>``, and exit code
-2; a fault during a run (MuJoCo warning, non-finite state) in one line and exit code 3. Nothing is
-written to an output folder unless the whole result was produced.
+2, before any work is done; a fault during a run (MuJoCo warning, non-finite state) in one line
+and exit code 3. Nothing is written to an output folder unless the whole result was produced.
+
+The library is imported by the command that needs it, not here: MuJoCo, SciPy and matplotlib
+take about a second to import, which ``twin --help``, ``twin --version`` and a mistyped argument
+need not wait for.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 import time
-from pathlib import Path
 
-EXIT_INPUT = 2
-EXIT_RUN = 3
+from twin.errors import EXIT_INPUT, EXIT_RUN, TwinInputError, TwinRunError
+from twin.progress import NULL, Bars, Progress
+
+EXIT_INTERRUPTED = 130   # Ctrl-C: 128 + SIGINT, as a shell reports it
+EXIT_PIPE = 141          # stdout closed early (e.g. `| head`): 128 + SIGPIPE, as a shell reports it
+EXIT_INTERNAL = 4        # a bug: one line, and the traceback with TWIN_TRACEBACK=1
+PROGRESS_DELAY_S = 2.0   # a progress bar shows only for work that has taken longer than this
+
+EPILOG = f"""\
+exit codes:
+  0    done
+  1    twin model NAME --check: the written model differs from layout.toml
+  {EXIT_INPUT}    bad input, reported in one line before any work is done
+  {EXIT_RUN}    a fault during a run, reported in one line; nothing is written
+  {EXIT_INTERNAL}    an error in the twin itself (a bug), reported in one line; TWIN_TRACEBACK=1 shows
+       the traceback
+  {EXIT_INTERRUPTED}  interrupted (Ctrl-C); nothing is written
+  {EXIT_PIPE}  standard output closed before the command had printed everything (e.g. piped into
+       head); the command stops quietly, as one ended by SIGPIPE would
+
+Output folders (--out, --bank) are written whole at the end or not at all. An existing non-empty
+folder (or an existing output file) is refused unless --force, which replaces it whole. Progress
+bars go to stderr when it is a terminal (--progress / --no-progress to choose).
+"""
 
 
-def _run_scenario(path):
+# ----- the commands ---------------------------------------------------------------------------
+
+
+def cmd_run(args, progress: Progress) -> int:
     from twin.io.scenario import load_scenario
+    from twin.report.folder import run_to_folder
+
+    done = run_to_folder(load_scenario(args.scenario), args.out, force=args.force, progress=progress)
+    print(f"wrote {args.out}/traces.csv, summary.json and {len(done.files) - 2} plots ({done.shifts} shift(s), "
+          f"max relative jump error {done.max_rel_error:.2e})")
+    return 0
+
+
+def cmd_jump(args, progress: Progress) -> int:
+    from twin.analysis.compare import compare_jumps
+    from twin.io.scenario import load_scenario
+    from twin.report.summary import jump_table
     from twin.sim.run import run
 
-    scenario = load_scenario(path)
-    return scenario, run(scenario.spec)
-
-
-def cmd_run(args) -> int:
-    from twin.analysis.compare import compare_jumps
-    from twin.io.outputs import staged_output, write_csv, write_json
-    from twin.report import plots
-    from twin.report.summary import gear_ratios, summary, traces
-
-    t0 = time.perf_counter()
-    scenario, result = _run_scenario(args.scenario)
-    paper_run = None
-    if getattr(scenario, "paper", None) is not None:   # the paper's two-phase method (twin/paper.py)
-        from twin.paper import outputs as paper_out
-        from twin.paper.phase2 import run_paper
-        paper_run = run_paper(scenario, phase1_result=result)
-        result = paper_run.result                       # phase 2: the joined trace
-    jumps = compare_jumps(result, scenario.comparison_window_s)
-    summ = summary(scenario, result, jumps)
-    summ["wall_time_s"] = time.perf_counter() - t0
-    tr = traces(result, scenario.output_rate_hz)
-    shift_times = [s.t_s for s in scenario.spec.shifts]
-    figures = plots.run_figures(tr, shift_times, gear_ratios(scenario), title=scenario.name)
-    if paper_run is not None:
-        summ.update(paper_out.summary_keys(paper_run, scenario.spec.load_torque_Nm))
-        tr = paper_out.extend_traces(paper_run, tr, scenario.output_rate_hz)
-        figures.update(paper_out.figures(paper_run, tr, title=scenario.name))
-    with staged_output(Path(args.out)) as tmp:
-        write_csv(tmp / "traces.csv", tr.columns)
-        for name, fig in figures.items():
-            fig.savefig(tmp / name, dpi=110)
-        write_json(tmp / "summary.json", summ)
-    print(f"wrote {args.out}/traces.csv, summary.json and {len(figures)} plots "
-          f"({len(jumps)} shift(s), max relative jump error "
-          f"{max((j.max_rel_error for j in jumps), default=0.0):.2e})")
+    scenario = load_scenario(args.scenario)
+    print(jump_table(compare_jumps(run(scenario.spec, progress=progress), scenario.comparison_window_s)))
     return 0
 
 
-def cmd_paper(args) -> int:
-    from twin.io.outputs import json_default
+def cmd_params(args, progress: Progress) -> int:
     from twin.io.scenario import load_scenario
-    from twin.paper import outputs as paper_out
-    from twin.paper.phase2 import run_paper
+    from twin.report import summary, text
 
     scenario = load_scenario(args.scenario)
-    pr = run_paper(scenario)
-    if args.json:
-        print(json.dumps(paper_out.summary_keys(pr, scenario.spec.load_torque_Nm), indent=2, default=json_default))
-    else:
-        print(paper_out.report_text(pr, scenario.spec.load_torque_Nm))
+    print(json.dumps(summary.resolved_parameters(scenario), indent=2) if args.json else text.params_text(scenario))
     return 0
 
 
-def cmd_jump(args) -> int:
-    from twin.analysis.compare import compare_jumps
-    from twin.report.summary import jump_table
+def cmd_model(args, progress: Progress) -> int:
+    from twin.io import layouts
+    from twin.io.outputs import write_text
 
-    scenario, result = _run_scenario(args.scenario)
-    print(jump_table(compare_jumps(result, scenario.comparison_window_s)))
-    return 0
-
-
-def cmd_params(args) -> int:
-    from twin.io.scenario import load_scenario
-    from twin.report.summary import resolved_parameters
-
-    scenario = load_scenario(args.scenario)
-    params = resolved_parameters(scenario)
-    if args.json:
-        print(json.dumps(params, indent=2))
-    else:
-        for k, v in params.items():
-            unit = scenario.layout.parameters[k].unit if k in scenario.layout.parameters else ""
-            print(f"{k:<18} {v}{' ' + unit if unit and unit != '1' else ''}")
-    return 0
-
-
-def cmd_model(args) -> int:
-    from twin.io.layouts import MODELS_DIR, load_layout
-    from twin.model.mjcf import build_xml
-
-    layout = load_layout(args.name)
-    c = layout.controller
-    first_gear = next(iter(layout.gears))
-    xml = build_xml(layout, layout.nominal(), gains=c,
-                    active_clutches=layout.gears[first_gear])
-    target = MODELS_DIR / layout.name / f"{layout.name}.xml"
+    layout = layouts.load_layout(args.name)
+    xml, target = layouts.model_xml(layout), layouts.model_file(layout)
     if args.write:
-        target.write_text(xml)
+        write_text(target, xml)
         print(f"wrote {target}")
         return 0
     if args.check:
@@ -121,119 +96,98 @@ def cmd_model(args) -> int:
     return 0
 
 
-def cmd_controller(args) -> int:
-    from twin.analysis import control
+def cmd_controller(args, progress: Progress) -> int:
     from twin.io.scenario import load_scenario
-    from twin.model.reduced import build_reduced
+    from twin.report import text
 
-    scenario = load_scenario(args.scenario)
-    layout, spec = scenario.layout, scenario.spec
-    red = build_reduced(layout, spec.params)
-    table3 = (layout.controller.kp, layout.controller.ki, args.table3_kd)
-    rows = []
-    for gear in scenario.layout.gears:
-        try:
-            control.reflected_plant(red, gear)
-        except ValueError:
-            continue
-        used = control.analyse(red, gear, spec.controller.kp, spec.controller.ki, 0.0, None)
-        rows.append({"gear": gear, "used": used.to_json(),
-                     "table3_unfiltered": control.analyse(red, gear, *table3, None).to_json(),
-                     "table3_filtered": [control.analyse(red, gear, *table3, N).to_json() for N in args.filters],
-                     "table3_max_stable_filter_rad_s": control.max_stable_filter(red, gear, *table3)})
-    if args.json:
-        print(json.dumps(rows, indent=2))
-        return 0
-    for r in rows:
-        u = r["used"]
-        print(f"{r['gear']}: J = {u['inertia_kgm2']:.6g} kg m^2, c = {u['damping_Nms']:.3g} N m s/rad seen from the input")
-        poles = ", ".join(f"{p[0]:.3f}{p[1]:+.3f}j" for p in u["poles"])
-        print(f"  used PI kp={u['kp']:g} ki={u['ki']:g}: poles {poles}; stable={u['stable']}; "
-              f"damping ratio {u['damping_ratio']:.3f}")
-        t = r["table3_unfiltered"]
-        poles = ", ".join(f"{p[0]:.3f}{p[1]:+.3f}j" for p in t["poles"])
-        print(f"  Table 3 PID, kd={t['kd']:g}, no derivative filter: poles {poles}; stable={t['stable']}")
-        for f in r["table3_filtered"]:
-            print(f"  Table 3 PID, filter N={f['filter_rad_s']:g} rad/s: stable={f['stable']}, "
-                  f"largest pole real part {max(p[0] for p in f['poles']):.4g}")
-        print(f"  Table 3 PID is stable only for a derivative filter N < {r['table3_max_stable_filter_rad_s']:.4g} rad/s")
+    rows = text.controller_rows(load_scenario(args.scenario), args.table3_kd, args.filters)
+    print(json.dumps(rows, indent=2) if args.json else text.controller_text(rows))
     return 0
 
 
-def cmd_testbench(args) -> int:
-    from twin.errors import TwinInputError
-    from twin.io.outputs import staged_output, write_json
-    from twin.io.recording import write_recording
+_BANK_ONLY = ("answers", "jobs", "limit")
+_RECORDING_ONLY = ("out", "answer", "effect", "set_speed_rpm", "load_torque_Nm")
+
+
+def _flag(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
+
+
+def cmd_testbench(args, progress: Progress) -> int:
+    given = {k for k in (*_BANK_ONLY, *_RECORDING_ONLY) if getattr(args, k) not in (None, [])}
+    if args.bank:
+        unused = sorted(given & set(_RECORDING_ONLY))
+        if unused:
+            raise TwinInputError("twin testbench", _flag(unused[0]), "not used with --bank; expected --bank DIR "
+                                 "--answers FILE [--jobs N] [--limit N]")
+        if not args.answers:
+            raise TwinInputError("twin testbench", "--answers", "expected a file for the answer key with --bank")
+    else:
+        unused = sorted(given & set(_BANK_ONLY))
+        if unused:
+            raise TwinInputError("twin testbench", _flag(unused[0]), "used only with --bank; expected --bank DIR")
+        if not args.scenario or not args.out:
+            raise TwinInputError("twin testbench", "SCENARIO --out", "expected a scenario and --out DIR (or --bank DIR "
+                                 "--answers FILE)")
     from twin.io.scenario import load_scenario
     from twin.rig import bank, testbench
 
+    t0 = time.perf_counter()
+    scenario = load_scenario(args.scenario or "bench_base")
     if args.bank:
-        if not args.answers:
-            raise TwinInputError("twin testbench", "--answers", "expected a file for the answer key with --bank")
-        if Path(args.answers).resolve().is_relative_to(Path(args.bank).resolve()):
-            raise TwinInputError("twin testbench", "--answers", "expected a file outside the bank folder (the key must be kept apart)")
-        scenario = load_scenario(args.scenario or "bench_base")
-        t0 = time.perf_counter()
-        answers = bank.make_bank(scenario, Path(args.bank), Path(args.answers), seed=args.seed, jobs=args.jobs,
-                                      limit=args.limit)
+        answers = bank.make_bank(scenario, args.bank, args.answers, seed=args.seed, jobs=args.jobs or 2,
+                                 limit=args.limit, force=args.force, progress=progress)
         print(f"wrote {len(answers['cases'])} cases to {args.bank}/cases and the key to {args.answers} "
               f"in {time.perf_counter() - t0:.1f} s")
         return 0
-    if not args.scenario or not args.out:
-        raise TwinInputError("twin testbench", "SCENARIO --out", "expected a scenario and --out DIR (or --bank DIR --answers FILE)")
-    scenario = load_scenario(args.scenario)
     effects = [testbench.parse_effect_arg(e, scenario.layout) for e in args.effect]
-    conditions = {}
-    if args.set_speed_rpm is not None:
-        conditions["set_speed_rpm"] = args.set_speed_rpm
-    if args.load_torque_Nm is not None:
-        conditions["load_torque_Nm"] = args.load_torque_Nm
-    rec, answer, _ = testbench.record_case(scenario, effects, seed=args.seed, conditions=conditions or None)
-    answer_path = Path(args.answer) if args.answer else Path(str(Path(args.out).resolve()) + ".answer.json")
-    if answer_path.resolve().is_relative_to(Path(args.out).resolve()):
-        raise TwinInputError("twin testbench", "--answer", "expected a file outside the output folder (the key must be kept apart)")
-    with staged_output(Path(args.out)) as tmp:
-        write_recording(tmp / "recording.csv", rec)
-    write_json(answer_path, answer)
+    conditions = {k: getattr(args, k) for k in ("set_speed_rpm", "load_torque_Nm") if getattr(args, k) is not None}
+    rec, answer_path = testbench.record_to_folder(scenario, args.out, effects=effects, seed=args.seed,
+                                                  conditions=conditions or None, answer=args.answer,
+                                                  force=args.force, progress=progress)
     print(f"wrote {args.out}/recording.csv ({len(rec.time_s)} samples) and the answer to {answer_path}")
     return 0
 
 
-def cmd_diagnose(args) -> int:
-    from twin.diagnosis.report import report_markdown
-    from twin.diagnosis.verdict import diagnose
-    from twin.io.outputs import staged_output, write_json
+def cmd_paper(args, progress: Progress) -> int:
+    from twin.io.outputs import json_default
     from twin.io.scenario import load_scenario
-    from twin.report import plots
+    from twin.paper import outputs as paper_out
+    from twin.paper.phase2 import run_paper
 
     scenario = load_scenario(args.scenario)
-    result, arrays = diagnose(scenario, args.recording, validate_path=args.validate, jobs=args.jobs, drive=args.drive)
-    figures = {"diagnosis_overlay.png": plots.plot_diagnosis_overlay(arrays, f"{Path(args.recording).name}: "
-                                                                             f"verdict {result['verdict']}"),
-               "diagnosis_residuals.png": plots.plot_diagnosis_residuals(arrays, result["mismatch"])}
-    with staged_output(Path(args.out)) as tmp:
-        write_json(tmp / "diagnosis.json", result)
-        (tmp / "report.md").write_text(report_markdown(result))
-        for name, fig in figures.items():
-            fig.savefig(tmp / name, dpi=110)
-    print(f"verdict: {result['verdict']} ({result['wall_time_s']:.1f} s); wrote {args.out}/diagnosis.json, "
-          f"report.md and {len(figures)} plots")
+    pr = run_paper(scenario)
+    load = scenario.spec.load_torque_Nm
+    print(json.dumps(paper_out.summary_keys(pr, load), indent=2, default=json_default) if args.json
+          else paper_out.report_text(pr, load))
     return 0
 
 
-def cmd_benchmark(args) -> int:
-    from twin.diagnosis.benchmark import run_benchmark, table
-    from twin.io.outputs import write_json
+def cmd_diagnose(args, progress: Progress) -> int:
+    from twin.diagnosis.outputs import diagnose_to_folder
+    from twin.io.scenario import load_scenario
 
-    scored = run_benchmark(Path(args.bank), Path(args.answers), limit=args.limit, jobs=args.jobs,
-                           progress=lambda s: print(s, flush=True))
+    result = diagnose_to_folder(load_scenario(args.scenario), args.recording, args.out, validate=args.validate,
+                                jobs=args.jobs, drive=args.drive, force=args.force, progress=progress)
+    print(f"verdict: {result['verdict']} ({result['wall_time_s']:.1f} s); wrote {args.out}/diagnosis.json, "
+          "report.md and 2 plots")
+    return 0
+
+
+def cmd_benchmark(args, progress: Progress) -> int:
+    from twin.diagnosis.benchmark import run_benchmark, table
+    from twin.io.outputs import check_output_file, write_json
+
     if args.out:
-        write_json(Path(args.out), scored)
+        check_output_file(args.out, force=args.force)
+    scored = run_benchmark(args.bank, args.answers, limit=args.limit, jobs=args.jobs, progress=progress)
+    if args.out:
+        write_json(args.out, scored)
     print(table(scored))
     return 0
 
 
-def cmd_effects(args) -> int:
+def cmd_effects(args, progress: Progress) -> int:
     from twin.effects import markdown_table
     from twin.io.layouts import load_layout
 
@@ -241,124 +195,296 @@ def cmd_effects(args) -> int:
     return 0
 
 
-def cmd_bench(args) -> int:
+def cmd_bench(args, progress: Progress) -> int:
     from twin.perf import bench, table
 
-    result = bench(repeats=args.repeats, skip_diagnosis=args.skip_diagnosis, jobs=args.jobs)
+    result = bench(repeats=args.repeats, skip_diagnosis=args.skip_diagnosis, jobs=args.jobs, progress=progress)
     print(json.dumps(result, indent=2) if args.json else table(result))
     return 0
 
 
-def cmd_list(args) -> int:
-    from twin.io.scenario import list_scenarios, load_scenario
+def cmd_list(args, progress: Progress) -> int:
+    from twin.report.text import scenario_lines
 
-    for path in list_scenarios():
-        sc = load_scenario(path)
-        print(f"{path.stem:<24} {sc.description}")
+    for line in scenario_lines():
+        print(line)
     return 0
 
 
+# ----- arguments ------------------------------------------------------------------------------
+
+
+def _short(text: str) -> str:
+    return repr(text) if len(text) <= 40 else f"a value of {len(text)} characters"
+
+
+def finite_float(text: str) -> float:
+    """A finite number (not inf, not nan)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {_short(text)}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {_short(text)}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    value = finite_float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {_short(text)}")
+    return value
+
+
+def whole(lo: int, hi: int, what: str = "a whole number"):
+    """An integer in [lo, hi] (its text is checked for length first: int() of 5000 digits fails)."""
+    def parse(text: str) -> int:
+        t = text.strip()
+        if len(t) > len(str(hi)) + 1 or not t.lstrip("+-").isdigit():
+            raise argparse.ArgumentTypeError(f"expected {what} from {lo} to {hi}, got {_short(text)}")
+        value = int(t)
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"expected {what} from {lo} to {hi}, got {value}")
+        return value
+    parse.__name__ = what
+    return parse
+
+
+JOBS = whole(1, 256, "a number of processes")
+SEED = whole(0, 2**63 - 1, "a seed")
+
+
+class _Parser(argparse.ArgumentParser):
+    """Bad arguments end in one line and exit code 2, as bad input files do."""
+
+    def error(self, message: str):
+        field, sep, expected = message.partition(": ")
+        if message.startswith("argument ") and sep:
+            field = field.removeprefix("argument ")
+        else:
+            field, expected = "arguments", message
+        raise TwinInputError(self.prog, field, f"{expected} (see {self.prog} --help)")
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Defaults shown where there is one to show (not for flags off by default or options without one)."""
+
+    def _get_help_string(self, action):
+        help_text = action.help or ""
+        if "%(default)" in help_text or action.default in (None, False, argparse.SUPPRESS, []) \
+                or not action.option_strings:
+            return help_text
+        return help_text + " (default: %(default)s)"
+
+
+class _MainFormatter(_Formatter, argparse.RawDescriptionHelpFormatter):
+    """The epilog (exit codes) as written."""
+
+
+class _Version(argparse.Action):
+    """``--version``: the installed package's version, else twin.__version__ (looked up only when asked)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib import metadata
+
+        try:
+            version = metadata.version("twin")
+        except metadata.PackageNotFoundError:
+            from twin import __version__ as version
+        print(f"twin {version}")
+        parser.exit()
+
+
+SCENARIO_HELP = "scenario file (.toml), or the name of one in scenarios/ (twin list shows them)"
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="twin", description="Digital twin of multi-speed EV transmissions (MuJoCo).")
-    sub = p.add_subparsers(dest="command", required=True)
+    p = _Parser(prog="twin", description="Digital twin of multi-speed EV transmissions (MuJoCo).", epilog=EPILOG,
+                formatter_class=_MainFormatter)
+    p.add_argument("--version", action=_Version, help="print the version and exit")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
-    r = sub.add_parser("run", help="run a scenario; write traces.csv, summary.json and plots")
-    r.add_argument("scenario", help="scenario file (or the name of one in scenarios/)")
-    r.add_argument("--out", required=True, help="output folder")
-    r.set_defaults(func=cmd_run)
+    def command(name: str, func, help_text: str, description: str | None = None) -> argparse.ArgumentParser:
+        c = sub.add_parser(name, help=help_text, description=description or help_text, formatter_class=_Formatter)
+        c.set_defaults(func=func)
+        return c
 
-    j = sub.add_parser("jump", help="print the analytic velocity jump beside MuJoCo's for every shift")
-    j.add_argument("scenario")
-    j.set_defaults(func=cmd_jump)
+    def writes(c: argparse.ArgumentParser, what: str) -> None:
+        c.add_argument("--force", action="store_true", help=f"replace {what} whole (nothing of the old is kept)")
 
-    pa = sub.add_parser("params", help="print every resolved parameter of a scenario (SI units)")
-    pa.add_argument("scenario")
+    def long_running(c: argparse.ArgumentParser) -> None:
+        c.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                       help="progress bars on stderr: counts, elapsed time, time left (default: when stderr is "
+                            "a terminal)")
+
+    r = command("run", cmd_run, "run a scenario; write traces.csv, summary.json and plots")
+    r.add_argument("scenario", help=SCENARIO_HELP)
+    r.add_argument("--out", required=True, metavar="DIR", help="output folder (new or empty, or replaced with --force)")
+    writes(r, "a non-empty --out folder")
+    long_running(r)
+
+    j = command("jump", cmd_jump, "print the analytic velocity jump beside MuJoCo's for every shift")
+    j.add_argument("scenario", help=SCENARIO_HELP)
+
+    pa = command("params", cmd_params, "print every resolved parameter of a scenario (SI units)")
+    pa.add_argument("scenario", help=SCENARIO_HELP)
     pa.add_argument("--json", action="store_true", help="as JSON")
-    pa.set_defaults(func=cmd_params)
 
-    m = sub.add_parser("model", help="print, write or check the generated MJCF of a model")
-    m.add_argument("name", help="model name under models/")
+    m = command("model", cmd_model, "print, write or check the generated MJCF of a model")
+    m.add_argument("name", help="model name: a folder of models/ (e.g. underdrive)")
     g = m.add_mutually_exclusive_group()
     g.add_argument("--write", action="store_true", help="rewrite models/NAME/NAME.xml")
     g.add_argument("--check", action="store_true", help="exit 1 unless models/NAME/NAME.xml is up to date")
-    m.set_defaults(func=cmd_model)
 
-    c = sub.add_parser("controller", help="closed-loop poles of the speed controller in each steady gear")
-    c.add_argument("scenario")
-    c.add_argument("--table3-kd", type=float, default=-9.9659, help="the printed derivative gain (Table 3)")
-    c.add_argument("--filters", type=float, nargs="*", default=[100.0, 1.0, 0.01],
+    c = command("controller", cmd_controller, "closed-loop poles of the speed controller in each steady gear")
+    c.add_argument("scenario", help=SCENARIO_HELP)
+    c.add_argument("--table3-kd", type=finite_float, default=-9.9659, metavar="KD",
+                   help="the printed derivative gain (Table 3), N m s^2/rad")
+    c.add_argument("--filters", type=positive_float, nargs="*", default=[100.0, 1.0, 0.01], metavar="N",
                    help="derivative filter bandwidths N (rad/s) to try with the printed gains")
-    c.add_argument("--json", action="store_true")
-    c.set_defaults(func=cmd_controller)
+    c.add_argument("--json", action="store_true", help="as JSON")
 
-    tb = sub.add_parser("testbench", help="record a scenario on a simulated rig with concealed effects, or make a bank")
-    tb.add_argument("scenario", nargs="?", help="scenario file (with --bank: default bench_base)")
-    tb.add_argument("--out", help="output folder for recording.csv")
-    tb.add_argument("--effect", action="append", default=[],
-                    help="ID or ID:key=value,... (repeatable); keys are the effect's options and parameters")
-    tb.add_argument("--answer", help="where the answer key goes (default: next to --out, outside it)")
-    tb.add_argument("--seed", type=int, default=2018)
-    tb.add_argument("--set-speed-rpm", type=float, help="record under another set speed")
-    tb.add_argument("--load-torque-Nm", type=float, help="record under another load")
-    tb.add_argument("--bank", help="make the benchmark bank in this folder")
-    tb.add_argument("--answers", help="with --bank: the answer key file")
-    tb.add_argument("--jobs", type=int, default=2, help="with --bank: parallel processes")
-    tb.add_argument("--limit", type=int, help="with --bank: only the first N cases (for a quick look)")
-    tb.set_defaults(func=cmd_testbench)
+    tb = command("testbench", cmd_testbench, "record a scenario on a simulated rig with concealed effects, or make "
+                 "a bank of such recordings")
+    tb.add_argument("scenario", nargs="?", help=SCENARIO_HELP + " (with --bank: bench_base when left out)")
+    tb.add_argument("--out", metavar="DIR", help="output folder for recording.csv")
+    tb.add_argument("--effect", action="append", default=[], metavar="ID[:KEY=VALUE,...]",
+                    help="an effect of the library (twin effects lists them) with its options and parameters; "
+                         "repeatable (default: none, the nominal rig)")
+    tb.add_argument("--answer", metavar="FILE", help="where the answer key goes (default: DIR.answer.json, beside "
+                    "--out and outside it)")
+    tb.add_argument("--seed", type=SEED, default=2018, help="seed of the rig's tolerances and noise")
+    tb.add_argument("--set-speed-rpm", type=finite_float, metavar="RPM",
+                    help="record under another set speed (default: the scenario's)")
+    tb.add_argument("--load-torque-Nm", type=finite_float, metavar="NM",
+                    help="record under another load (default: the scenario's)")
+    tb.add_argument("--bank", metavar="DIR", help="make the benchmark bank in this folder")
+    tb.add_argument("--answers", metavar="FILE", help="with --bank: the answer key file (outside the bank)")
+    tb.add_argument("--jobs", type=JOBS, metavar="N", help="with --bank: parallel processes (default: 2)")
+    tb.add_argument("--limit", type=whole(1, 10**6, "a number of cases"), metavar="N",
+                    help="with --bank: only the first N cases, for a quick look (default: all)")
+    writes(tb, "an existing output folder or answer file")
+    long_running(tb)
 
-    pp = sub.add_parser("paper", help="the paper's two-phase method: Eq. (21), the Eq. (11) jump, the event-interval "
-                        "fit (Fig. 6), phase 2, beside the paper's numbers")
-    pp.add_argument("scenario", help="a scenario with one shift ([paper] table optional: default phase 1)")
+    pp = command("paper", cmd_paper, "the paper's two-phase method: Eq. (21), the Eq. (11) jump, the event-interval "
+                 "fit (Fig. 6), phase 2, beside the paper's numbers")
+    pp.add_argument("scenario", help="a scenario with one shift ([paper] table optional: default phase 1); "
+                    "a file or a name in scenarios/")
     pp.add_argument("--json", action="store_true", help="the summary.json keys, as JSON")
-    pp.set_defaults(func=cmd_paper)
 
-    dg = sub.add_parser("diagnose", help="locate, name, model and refit what a recording shows the twin lacks")
-    dg.add_argument("scenario")
-    dg.add_argument("recording")
-    dg.add_argument("--out", required=True, help="output folder")
-    dg.add_argument("--validate", help="a held-out recording of the same rig under other conditions")
-    dg.add_argument("--jobs", type=int, default=2, help="parallel simulation processes")
+    dg = command("diagnose", cmd_diagnose, "locate, name, model and refit what a recording shows the twin lacks")
+    dg.add_argument("scenario", help="the scenario of the recorded experiment: " + SCENARIO_HELP)
+    dg.add_argument("recording", help="the recording CSV (docs/recordings.md gives its format)")
+    dg.add_argument("--out", required=True, metavar="DIR", help="output folder (new or empty, or replaced with --force)")
+    dg.add_argument("--validate", metavar="CSV", help="a held-out recording of the same rig under other conditions")
+    dg.add_argument("--jobs", type=JOBS, default=2, metavar="N", help="parallel simulation processes")
     dg.add_argument("--drive", choices=("controller", "torque"), default="controller",
-                    help="drive the twin by the scenario's controller (default) or replay the recorded torque")
-    dg.set_defaults(func=cmd_diagnose)
+                    help="drive the twin by the scenario's controller or replay the recorded torque")
+    writes(dg, "a non-empty --out folder")
+    long_running(dg)
 
-    bm = sub.add_parser("benchmark", help="score the diagnosis over a bank made by twin testbench --bank")
-    bm.add_argument("--bank", required=True)
-    bm.add_argument("--answers", required=True, help="the bank's answer key (read only to score)")
-    bm.add_argument("--out", help="write the scored results as JSON here")
-    bm.add_argument("--limit", type=int)
-    bm.add_argument("--jobs", type=int, default=2)
-    bm.set_defaults(func=cmd_benchmark)
+    bm = command("benchmark", cmd_benchmark, "score the diagnosis over a bank made by twin testbench --bank")
+    bm.add_argument("--bank", required=True, metavar="DIR", help="the bank folder (with cases/)")
+    bm.add_argument("--answers", required=True, metavar="FILE", help="the bank's answer key (read only to score)")
+    bm.add_argument("--out", metavar="FILE", help="write the scored results as JSON here (default: print only)")
+    bm.add_argument("--limit", type=whole(1, 10**6, "a number of cases"), metavar="N",
+                    help="only the first N cases (default: all)")
+    bm.add_argument("--jobs", type=JOBS, default=2, metavar="N", help="parallel simulation processes")
+    writes(bm, "an existing --out file")
+    long_running(bm)
 
-    ef = sub.add_parser("effects", help="list the effect library (Markdown table)")
-    ef.add_argument("--model", default="underdrive")
-    ef.set_defaults(func=cmd_effects)
+    ef = command("effects", cmd_effects, "list the effect library (Markdown table)")
+    ef.add_argument("--model", default="underdrive", help="model whose members and clutches the effects name")
 
-    be = sub.add_parser("bench", help="cost per step against a bare mujoco rollout, real-time factor, diagnosis "
-                        "wall time, measured on this machine")
+    be = command("bench", cmd_bench, "cost per step against a bare mujoco rollout, real-time factor, diagnosis wall "
+                 "time, measured on this machine")
     be.add_argument("--json", action="store_true", help="as JSON")
     be.add_argument("--skip-diagnosis", action="store_true", help="leave out the diagnosis timing (about 40 s)")
-    be.add_argument("--repeats", type=int, default=3, help="repeat each step timing this often; the best is reported")
-    be.add_argument("--jobs", type=int, default=2, help="worker processes of the timed diagnosis")
-    be.set_defaults(func=cmd_bench)
+    be.add_argument("--repeats", type=whole(1, 1000, "a number of repeats"), default=3, metavar="N",
+                    help="repeat each step timing this often; the best is reported")
+    be.add_argument("--jobs", type=JOBS, default=2, metavar="N", help="worker processes of the timed diagnosis")
+    long_running(be)
 
-    ls = sub.add_parser("list", help="list the scenarios in scenarios/")
-    ls.set_defaults(func=cmd_list)
+    command("list", cmd_list, "list the scenarios in scenarios/")
     return p
 
 
-def main(argv=None) -> int:
-    from twin.errors import TwinInputError, TwinRunError
+# ----- running a command ----------------------------------------------------------------------
 
-    args = build_parser().parse_args(argv)
+
+def _one_line(text: str) -> str:
+    line = " ".join(text.split())
+    return line if len(line) <= 300 else line[:300] + "..."
+
+
+def _say(line: str) -> None:
     try:
-        return args.func(args)
-    except TwinInputError as exc:
-        print(f"twin: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except TwinRunError as exc:
-        print(f"twin: run stopped: {exc}", file=sys.stderr)
-        return EXIT_RUN
+        print(line, file=sys.stderr, flush=True)
+    except (OSError, ValueError):   # stderr closed too: nothing left to tell
+        pass
+
+
+def _stdout_to_devnull() -> None:
+    """After a closed pipe: later writes (and the flush at exit) go nowhere instead of raising."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _progress_for(args) -> Progress:
+    wanted = getattr(args, "progress", None)
+    if wanted is None and hasattr(args, "progress"):
+        try:
+            wanted = sys.stderr.isatty()
+        except (AttributeError, ValueError):
+            wanted = False
+    return Bars(sys.stderr, delay_s=PROGRESS_DELAY_S) if wanted else NULL
+
+
+def main(argv=None) -> int:
+    progress: Progress = NULL
+    try:
+        try:
+            args = build_parser().parse_args(argv)
+            progress = _progress_for(args)
+            code = args.func(args, progress)
+            sys.stdout.flush()
+            return code
+        except TwinInputError as exc:
+            progress.close()
+            _say(f"twin: error: {exc}")
+            return EXIT_INPUT
+        except TwinRunError as exc:
+            progress.close()
+            _say(f"twin: run stopped: {exc}")
+            return EXIT_RUN
+        except BrokenPipeError:
+            raise
+        except OSError as exc:   # a full disk, a folder removed under the run
+            progress.close()
+            where = f"{exc.filename}: " if exc.filename else ""
+            _say(f"twin: run stopped: {where}{exc.strerror or exc}; nothing was written")
+            return EXIT_RUN
+        except Exception as exc:
+            if os.environ.get("TWIN_TRACEBACK"):
+                raise
+            progress.close()
+            _say(f"twin: internal error: {type(exc).__name__}: {_one_line(str(exc))} (TWIN_TRACEBACK=1 shows "
+                 "where; please report it)")
+            return EXIT_INTERNAL
+    except KeyboardInterrupt:
+        progress.close()
+        _say("twin: interrupted; nothing was written")
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        progress.close()
+        _stdout_to_devnull()
+        return EXIT_PIPE
 
 
 if __name__ == "__main__":

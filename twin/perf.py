@@ -8,10 +8,12 @@
     checks, ripple hook) and the per-step recording of velocities, forces and lock forces.
 (b) The paper scenario's real-time factor: simulated seconds over the wall seconds of
     :func:`twin.sim.run` (the physics and its recording); beside it, the same for the whole
-    ``twin run`` command (parse, run, jump comparison, summary, four plots, files).
+    ``twin run`` path (parse with :func:`twin.io.scenario.load_scenario`, then
+    :func:`twin.report.folder.run_to_folder`, the function the command calls: run, jump
+    comparison, summary, four plots, files).
 (c) The diagnosis wall time for one case of the test-bench bank (``scenarios/bench_base.toml``,
-    made with :func:`twin.testbench.make_bank` with ``limit=1`` in a temporary folder), timed
-    around :func:`twin.diagnose.diagnose` with ``jobs`` worker processes.
+    made with :func:`twin.rig.bank.make_bank` with ``limit=1`` in a temporary folder), timed
+    around :func:`twin.diagnosis.verdict.diagnose` with ``jobs`` worker processes.
 
 Timings (a) and (b) are repeated ``repeats`` times: the figures are the best (the least disturbed
 by the rest of the machine), the medians are given beside them. (c) is timed once (tens of
@@ -20,8 +22,6 @@ seconds). No figure here is a pass/fail threshold.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
 import platform
 import statistics
@@ -32,17 +32,28 @@ from typing import Callable
 
 import mujoco
 import numpy as np
+from mujoco import rollout
+
+from twin.diagnosis.verdict import diagnose
+from twin.io.scenario import load_scenario
+from twin.progress import progress_of
+from twin.report.folder import run_to_folder
+from twin.rig.bank import make_bank
+from twin.sim.faults import quiet_mujoco
+from twin.sim.run import compile_model, run
 
 PAPER_SCENARIO = "paper_upshift"
 BANK_SCENARIO = "bench_base"
 
 
-def _timed(fn: Callable[[], object], repeats: int) -> list[float]:
+def _timed(fn: Callable[[], object], repeats: int, done: Callable[[], object] = lambda: None) -> list[float]:
+    """Wall times of ``repeats`` calls of ``fn``; ``done`` is called after each, outside the timing."""
     walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
         walls.append(time.perf_counter() - t0)
+        done()
     return walls
 
 
@@ -64,24 +75,14 @@ def _rollout_inputs(spec, model: mujoco.MjModel):
 
 
 def _run_command_wall(scenario_path: Path) -> float:
-    """Wall time of ``twin run`` (in this process, its output discarded) into a temporary folder."""
-    from twin.cli import main
-
+    """Wall time of the ``twin run`` path (parse, run, outputs) into a temporary folder."""
     with tempfile.TemporaryDirectory(prefix="twin-bench-") as tmp:
-        with contextlib.redirect_stdout(io.StringIO()):
-            t0 = time.perf_counter()
-            code = main(["run", str(scenario_path), "--out", str(Path(tmp) / "out")])
-            wall = time.perf_counter() - t0
-    if code != 0:
-        raise RuntimeError(f"twin run {scenario_path} exited with {code}")
-    return wall
+        t0 = time.perf_counter()
+        run_to_folder(load_scenario(scenario_path), Path(tmp) / "out")
+        return time.perf_counter() - t0
 
 
-def _diagnosis(jobs: int) -> dict:
-    from twin.diagnosis.verdict import diagnose
-    from twin.io.scenario import load_scenario
-    from twin.rig.bank import make_bank
-
+def _diagnosis(jobs: int, progress=None) -> dict:
     with tempfile.TemporaryDirectory(prefix="twin-bench-") as tmp:
         tmp = Path(tmp)
         t0 = time.perf_counter()
@@ -91,36 +92,36 @@ def _diagnosis(jobs: int) -> dict:
         case = tmp / "bank" / "cases" / case_id
         scenario = load_scenario(case / "scenario.toml")
         t0 = time.perf_counter()
-        out = diagnose(scenario, case / "recording.csv", jobs=jobs)
+        out = diagnose(scenario, case / "recording.csv", jobs=jobs, progress=progress)
         wall = time.perf_counter() - t0
     result = out[0] if isinstance(out, tuple) else out
     return {"diagnosis_wall_s": wall, "diagnosis_jobs": jobs, "diagnosis_verdict": result.get("verdict"),
             "diagnosis_simulations": result.get("simulations"), "bank_one_case_wall_s": bank_wall}
 
 
-def bench(*, repeats: int = 3, skip_diagnosis: bool = False, jobs: int = 2, run_command: bool = True) -> dict:
+def bench(*, repeats: int = 3, skip_diagnosis: bool = False, jobs: int = 2, run_command: bool = True,
+          progress=None) -> dict:
     """Measure (a), (b) and (c) of the module docstring; returns a JSON-ready dict.
 
     Keys always present: ``step_cost_ratio_vs_rollout``, ``realtime_factor``, ``diagnosis_wall_s``
-    (None with ``skip_diagnosis``). ``run_command=False`` leaves out the ``twin run`` timing."""
-    from twin.io.scenario import load_scenario
-    from twin.sim.run import compile_model, run
-
+    (None with ``skip_diagnosis``). ``run_command=False`` leaves out the ``twin run`` timing.
+    ``progress`` (:mod:`twin.progress`) counts the timings."""
     if repeats < 1:
         raise ValueError("repeats: expected at least 1")
     scenario = load_scenario(PAPER_SCENARIO)
     spec = scenario.spec
     steps = int(round(spec.duration_s / spec.timestep_s))
+    stages = progress_of(progress).task("bench", total=2 * repeats + repeats * run_command + (not skip_diagnosis),
+                                        unit="timing")
 
-    run_walls = _timed(lambda: run(spec), repeats)
+    run_walls = _timed(lambda: run(spec), repeats, lambda: stages.update(1, last="twin.sim.run"))
 
-    model = compile_model(spec)
-    data, x0, u = _rollout_inputs(spec, model)
-    state = np.empty((1, steps, x0.size))
-    from mujoco import rollout
-
-    rollout_walls = _timed(lambda: rollout.rollout(model, data, x0[None], u[None, None, :], nstep=steps,
-                                                   state=state), repeats)
+    with quiet_mujoco():
+        model = compile_model(spec)
+        data, x0, u = _rollout_inputs(spec, model)
+        state = np.empty((1, steps, x0.size))
+        rollout_walls = _timed(lambda: rollout.rollout(model, data, x0[None], u[None, None, :], nstep=steps,
+                                                       state=state), repeats, lambda: stages.update(1, last="rollout"))
     if not np.all(np.isfinite(state)):
         raise RuntimeError("the bare rollout went non-finite")
 
@@ -149,11 +150,16 @@ def bench(*, repeats: int = 3, skip_diagnosis: bool = False, jobs: int = 2, run_
                     "cpus": os.cpu_count(), "platform": platform.platform(), "numpy": np.__version__},
     }
     if run_command:
-        walls = [_run_command_wall(scenario.path) for _ in range(repeats)]
+        walls = []
+        for _ in range(repeats):
+            walls.append(_run_command_wall(scenario.path))
+            stages.update(1, last="twin run")
         out["run_command_wall_s"] = min(walls)
         out["realtime_factor_run_command"] = spec.duration_s / min(walls)
     if not skip_diagnosis:
-        out.update(_diagnosis(jobs))
+        out.update(_diagnosis(jobs, progress))
+        stages.update(1, last="diagnosis")
+    stages.close()
     return out
 
 

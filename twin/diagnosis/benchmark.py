@@ -16,6 +16,7 @@ from pathlib import Path
 from twin.diagnosis.params import free_params
 from twin.diagnosis.verdict import diagnose
 from twin.io.scenario import load_scenario
+from twin.progress import progress_of
 
 SIGNATURE_MIN = 3.0   # a case counts toward the identification target above this many noise sigma
 
@@ -54,7 +55,9 @@ def _reduction(before: dict, after: dict) -> float:
 
 
 def run_benchmark(bank_dir: Path, answers_file: Path, *, limit: int | None = None, jobs: int = 2,
-                  progress=print) -> dict:
+                  progress=None) -> dict:
+    """Diagnose every case of the bank, then score; ``progress`` (:mod:`twin.progress`) counts the
+    cases and, within each, the diagnosis's stages."""
     from twin.errors import TwinInputError
 
     if not (Path(bank_dir) / "cases").is_dir():
@@ -63,13 +66,16 @@ def run_benchmark(bank_dir: Path, answers_file: Path, *, limit: int | None = Non
         raise TwinInputError(str(answers_file), "--answers", "expected the bank's answer key file")
     cases = sorted(p for p in (Path(bank_dir) / "cases").iterdir() if p.is_dir())[:limit]
     results = {}
+    task = progress_of(progress).task("benchmark", total=len(cases), unit="case")
     for folder in cases:
         scenario = load_scenario(folder / "scenario.toml")
         t0 = time.perf_counter()
-        res, _ = diagnose(scenario, folder / "recording.csv", validate_path=folder / "validation.csv", jobs=jobs)
+        res, _ = diagnose(scenario, folder / "recording.csv", validate_path=folder / "validation.csv", jobs=jobs,
+                          progress=progress)
         res["wall_time_s"] = time.perf_counter() - t0
         results[folder.name] = res
-        progress(f"{folder.name}: {res['verdict']} ({res['wall_time_s']:.1f} s)")
+        task.update(1, last=f"{folder.name} {res['verdict']}")
+    task.close()
     try:
         answers = json.loads(Path(answers_file).read_text())["cases"]   # opened only now, to score
     except (ValueError, KeyError, TypeError):

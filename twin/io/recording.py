@@ -27,9 +27,7 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -38,6 +36,7 @@ from typing import Mapping
 import numpy as np
 
 from twin.errors import TwinInputError, near_miss
+from twin.io.outputs import write_text
 from twin.units import RPM_PER_RAD_S
 
 TIME = "time_s"
@@ -383,6 +382,11 @@ def read_recording(path, *, min_duration_s: float | None = None) -> Recording:
         raise TwinInputError(where, "file", "is a folder; expected a recording CSV file") from None
     except UnicodeDecodeError:
         raise TwinInputError(where, "file", "not UTF-8 text; expected a recording CSV") from None
+    except OSError as exc:      # a symlink loop, no permission
+        raise TwinInputError(where, "file", f"cannot read ({exc.strerror or type(exc).__name__}); "
+                             "expected a recording CSV") from None
+    except ValueError:          # a NUL in the name
+        raise TwinInputError(where, "file", "not a valid file name; expected a recording CSV") from None
     lines = text.splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
@@ -472,11 +476,4 @@ def write_recording(path, rec: Recording) -> None:
     out.append(",".join([TIME, *rec.channels]))
     table = np.column_stack([rec.time_s, *rec.channels.values()])
     out += [",".join(map(repr, row)) for row in table.tolist()]
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="\n", encoding="utf-8") as fh:
-            fh.write("\n".join(out) + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text(path, "\n".join(out) + "\n")

@@ -21,10 +21,14 @@ from twin.effects import (
     shaft_compliance,
     velocity_jump,
 )
+from twin.errors import TwinInputError
+from twin.io.outputs import atomic_file, check_output_dir, check_output_file, json_default, staged_dir, write_text
 from twin.io.recording import Recording, RecordingMeta, write_recording
 from twin.io.scenario import Scenario
+from twin.progress import progress_of
 from twin.rig.testbench import SensorChain, Tolerances, record_case
 from twin.sim.spec import Ripple
+from twin.sim.workers import map_tasks, worker_pool
 
 # ----- the benchmark bank -------------------------------------------------------------------------
 # Single effects: each effect's own bank levels (Effect.bank_levels), from about the noise level to
@@ -99,12 +103,22 @@ def _unplain(data: tuple) -> Recording:
     return Recording(meta=RecordingMeta(rate, shifts, speed, load, extra), time_s=ts, channels=channels)
 
 
-def make_bank(scenario: Scenario, out_dir: Path, answers_file: Path, *, seed: int = 2018, jobs: int = 1,
-              limit: int | None = None) -> dict:
-    """Generate the bank: ``out_dir/cases/<id>/{recording.csv, validation.csv, scenario.toml}``
-    and the answer key in ``answers_file`` (kept apart: nothing under out_dir names an effect)."""
-    from twin.io.outputs import staged_output
+def check_bank_outputs(scenario: Scenario, out_dir, answers_file, *, force: bool = False) -> None:
+    """Before any work: the bank folder and the answer key can be written, and are kept apart."""
+    if Path(answers_file).resolve().is_relative_to(Path(out_dir).resolve()):
+        raise TwinInputError(str(answers_file), "--answers", "expected a file outside the bank folder (the key must be "
+                             "kept apart)")
+    check_output_dir(out_dir, force=force, inputs=[scenario.path], field="--bank")
+    check_output_file(answers_file, force=force, field="--answers")
 
+
+def make_bank(scenario: Scenario, out_dir: Path, answers_file: Path, *, seed: int = 2018, jobs: int = 1,
+              limit: int | None = None, force: bool = False, progress=None) -> dict:
+    """Generate the bank: ``out_dir/cases/<id>/{recording.csv, validation.csv, scenario.toml}``
+    and the answer key in ``answers_file`` (kept apart: nothing under out_dir names an effect).
+    Both are checked first (``force``: replace them) and written whole at the end; ``progress``
+    (:mod:`twin.progress`) counts the cases."""
+    check_bank_outputs(scenario, out_dir, answers_file, force=force)
     plan = bank_plan(scenario.layout)
     rng = np.random.default_rng(seed)
     order = rng.permutation(len(plan))          # opaque ids: case numbers carry no hint
@@ -112,17 +126,18 @@ def make_bank(scenario: Scenario, out_dir: Path, answers_file: Path, *, seed: in
     plain = [dict(item, effects=[e.to_json() for e in item["effects"]],
                   ripples=[r.__dict__ for r in item.get("ripples", ())]) for item in plan]
     tasks = [(str(scenario.path), i, item, seed * 1000 + 7 * i) for i, item in enumerate(plain)]
-    if jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            results = list(pool.map(_bank_case, tasks))
-    else:
-        results = [_bank_case(t) for t in tasks]
+    pool = worker_pool(jobs) if jobs > 1 else None
+    try:
+        with progress_of(progress).task("bank", total=len(tasks), unit="case") as task:
+            results = map_tasks(pool, _bank_case, tasks, task)
+    finally:
+        if pool is not None:
+            pool.shutdown()
     scenario_text = Path(scenario.path).read_text()
     answers = {"scenario": scenario.name, "seed": seed, "sensor_chain": SensorChain().__dict__,
                "tolerances": Tolerances().__dict__, "cases": {}}
-    with staged_output(out_dir) as tmp:
+    # the key is renamed into place just after the folder: a failure before leaves neither
+    with atomic_file(answers_file, "w", encoding="utf-8") as key, staged_dir(out_dir, force=force, field="--bank") as tmp:
         for i, (rec, val, answer) in enumerate(results):
             rec, val = _unplain(rec), _unplain(val)
             case_id = f"case_{i:03d}"
@@ -130,11 +145,7 @@ def make_bank(scenario: Scenario, out_dir: Path, answers_file: Path, *, seed: in
             folder.mkdir(parents=True)
             write_recording(folder / "recording.csv", rec)
             write_recording(folder / "validation.csv", val)
-            (folder / "scenario.toml").write_text(scenario_text)
+            write_text(folder / "scenario.toml", scenario_text)
             answers["cases"][case_id] = answer
-    answers_file = Path(answers_file)
-    answers_file.parent.mkdir(parents=True, exist_ok=True)
-    tmp_answers = answers_file.with_suffix(answers_file.suffix + ".partial")
-    tmp_answers.write_text(json.dumps(answers, indent=2, default=float) + "\n")
-    tmp_answers.replace(answers_file)
+        key.write(json.dumps(answers, indent=2, default=json_default) + "\n")
     return answers

@@ -14,8 +14,10 @@ sensor chain, and reads only the recording and the scenario.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -29,9 +31,11 @@ from twin.effects import (
     measure,
 )
 from twin.errors import TwinInputError
-from twin.io.recording import Recording, RecordingMeta
+from twin.io.outputs import atomic_file, check_output_dir, check_output_file, json_default, staged_dir
+from twin.io.recording import Recording, RecordingMeta, write_recording
 from twin.io.scenario import Scenario
 from twin.model.mjcf import Numerics
+from twin.progress import progress_of
 from twin.sim.run import run
 from twin.sim.spec import Ripple, RunSpec
 from twin.units import RPM_PER_RAD_S
@@ -139,10 +143,11 @@ def clean_channels(result, effects, ts) -> dict:
 def record_case(scenario: Scenario, effects: Sequence[EffectInstance], *, seed: int,
                 chain: SensorChain = SensorChain(), tol: Tolerances = Tolerances(),
                 truth_timestep_s: float = DEFAULT_TRUTH_TIMESTEP_S, ripples: Sequence[Ripple] = (),
-                rig: tuple[RunSpec, dict] | None = None, conditions: dict | None = None):
+                rig: tuple[RunSpec, dict] | None = None, conditions: dict | None = None, progress=None):
     """One recording of the scenario's experiment on a rig with ``effects`` (and, for cases
     outside the library, ``ripples``). ``conditions`` may change the set speed (rpm) or the load
-    (N m). Returns (Recording, answer dict, rig)."""
+    (N m). ``progress``: a :class:`twin.progress.Task` advanced by one per run (two runs).
+    Returns (Recording, answer dict, rig)."""
     rng = np.random.default_rng(seed)
     base = scenario.spec
     if conditions:
@@ -165,8 +170,12 @@ def record_case(scenario: Scenario, effects: Sequence[EffectInstance], *, seed: 
                    shifts=tuple(replace(s, t_s=s.t_s + LEAD_S) for s in rig_spec.shifts))
     physics = replace(apply_effects(lead, effects), ripples=tuple(ripples))
     result = run(physics)
+    if progress is not None:
+        progress.update(1)
     ts, channels, actual = sense(result, effects, chain, rng, base.duration_s, t0=LEAD_S)
     clean_nominal = clean_channels(run(lead), (), ts + LEAD_S)
+    if progress is not None:
+        progress.update(1)
     sig = signature(clean_channels(result, effects, ts + LEAD_S), clean_nominal, chain)
     c = base.controller
     meta = RecordingMeta(
@@ -203,3 +212,29 @@ def parse_effect_arg(text: str, layout, where: str = "--effect") -> EffectInstan
             except ValueError:
                 raise TwinInputError(where, f"{eid}.{key}", f"expected a number, got {val!r}") from None
     return check_instance(EffectInstance(eid, values, options), layout, where, eid)
+
+
+def default_answer_path(out) -> Path:
+    """Where a recording's answer goes unless told: beside its folder, never inside it."""
+    return Path(str(Path(out).resolve()) + ".answer.json")
+
+
+def record_to_folder(scenario: Scenario, out, *, effects: Sequence[EffectInstance] = (), seed: int = 2018,
+                     conditions: dict | None = None, answer=None, force: bool = False,
+                     progress=None) -> tuple[Recording, Path]:
+    """Record one case (:func:`record_case`) into ``out/recording.csv`` and its answer into
+    ``answer`` (default :func:`default_answer_path`), both checked first (``force``: replace them)
+    and written whole at the end. Returns (the recording, the answer's path)."""
+    answer_path = Path(answer) if answer else default_answer_path(out)
+    if answer_path.resolve().is_relative_to(Path(out).resolve()):
+        raise TwinInputError(str(answer_path), "--answer", "expected a file outside the output folder (the key must "
+                             "be kept apart)")
+    check_output_dir(out, force=force, inputs=[scenario.path])
+    check_output_file(answer_path, force=force, field="--answer")
+    with progress_of(progress).task("recording", total=2, unit="run") as task:
+        rec, ans, _ = record_case(scenario, effects, seed=seed, conditions=conditions, progress=task)
+    # the answer is renamed into place just after the folder: a failure before leaves neither
+    with atomic_file(answer_path, "w", encoding="utf-8") as fh, staged_dir(out, force=force) as tmp:
+        write_recording(tmp / "recording.csv", rec)
+        fh.write(json.dumps(ans, indent=2, default=json_default) + "\n")
+    return rec, answer_path

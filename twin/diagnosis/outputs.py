@@ -1,0 +1,42 @@
+"""A diagnosis's folder: ``diagnosis.json``, ``report.md`` and two plots (``twin diagnose``).
+
+The inputs (both recordings) and the output folder are checked before the diagnosis starts; the
+folder is written whole at the end (:mod:`twin.io.outputs`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from twin.diagnosis.report import report_markdown
+from twin.diagnosis.verdict import diagnose
+from twin.io.outputs import check_output_dir, staged_dir, write_json, write_text
+from twin.io.recording import read_recording
+from twin.io.scenario import Scenario
+from twin.report import plots
+
+FILES = ("diagnosis.json", "report.md", "diagnosis_overlay.png", "diagnosis_residuals.png")
+
+
+def write_diagnosis(out, result: dict, arrays: dict, recording_name: str, *, force: bool = False) -> tuple[str, ...]:
+    """Write the folder ``out`` whole from what :func:`twin.diagnosis.verdict.diagnose` returned."""
+    figures = {"diagnosis_overlay.png": plots.plot_diagnosis_overlay(arrays, f"{recording_name}: "
+                                                                             f"verdict {result['verdict']}"),
+               "diagnosis_residuals.png": plots.plot_diagnosis_residuals(arrays, result["mismatch"])}
+    with staged_dir(out, force=force) as tmp:
+        write_json(tmp / "diagnosis.json", result)
+        write_text(tmp / "report.md", report_markdown(result))
+        for name, fig in figures.items():
+            fig.savefig(tmp / name, dpi=110)
+    return ("diagnosis.json", "report.md", *figures)
+
+
+def diagnose_to_folder(scenario: Scenario, recording, out, *, validate=None, jobs: int = 2, drive: str = "controller",
+                       force: bool = False, progress=None) -> dict:
+    """Check the recordings and ``out``, diagnose, write the folder; returns the result."""
+    for path in (recording, validate):
+        if path is not None:
+            read_recording(path, min_duration_s=scenario.spec.duration_s)   # bad input ends here, before any work
+    check_output_dir(out, force=force, inputs=[scenario.path, recording, validate])
+    result, arrays = diagnose(scenario, recording, validate_path=validate, jobs=jobs, drive=drive, progress=progress)
+    write_diagnosis(out, result, arrays, Path(recording).name, force=force)
+    return result

@@ -1,0 +1,71 @@
+"""What the small commands print: a scenario's resolved parameters, the speed controller's
+closed-loop poles in each gear, the list of scenarios. Each function returns the text (or the
+JSON-ready data); the command line prints it."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from twin.analysis import control
+from twin.io.scenario import Scenario, list_scenarios, load_scenario
+from twin.model.reduced import build_reduced
+from twin.report.summary import resolved_parameters
+
+
+def params_text(scenario: Scenario) -> str:
+    """One line per resolved parameter, with its unit."""
+    lines = []
+    for k, v in resolved_parameters(scenario).items():
+        unit = scenario.layout.parameters[k].unit if k in scenario.layout.parameters else ""
+        lines.append(f"{k:<18} {v}{' ' + unit if unit and unit != '1' else ''}")
+    return "\n".join(lines)
+
+
+def controller_rows(scenario: Scenario, table3_kd: float, filters: Sequence[float]) -> list[dict]:
+    """For each one-degree-of-freedom gear: the closed loop of the PI in use, and of the paper's
+    Table 3 PID without and with each derivative filter bandwidth in ``filters`` (rad/s)."""
+    layout, spec = scenario.layout, scenario.spec
+    red = build_reduced(layout, spec.params)
+    table3 = (layout.controller.kp, layout.controller.ki, table3_kd)
+    rows = []
+    for gear in layout.gears:
+        try:
+            control.reflected_plant(red, gear)
+        except ValueError:
+            continue
+        used = control.analyse(red, gear, spec.controller.kp, spec.controller.ki, 0.0, None)
+        rows.append({"gear": gear, "used": used.to_json(),
+                     "table3_unfiltered": control.analyse(red, gear, *table3, None).to_json(),
+                     "table3_filtered": [control.analyse(red, gear, *table3, N).to_json() for N in filters],
+                     "table3_max_stable_filter_rad_s": control.max_stable_filter(red, gear, *table3)})
+    return rows
+
+
+def _poles(poles) -> str:
+    return ", ".join(f"{p[0]:.3f}{p[1]:+.3f}j" for p in poles)
+
+
+def controller_text(rows: list[dict]) -> str:
+    lines = []
+    for r in rows:
+        u = r["used"]
+        lines.append(f"{r['gear']}: J = {u['inertia_kgm2']:.6g} kg m^2, c = {u['damping_Nms']:.3g} N m s/rad seen "
+                     "from the input")
+        lines.append(f"  used PI kp={u['kp']:g} ki={u['ki']:g}: poles {_poles(u['poles'])}; stable={u['stable']}; "
+                     f"damping ratio {u['damping_ratio']:.3f}")
+        t = r["table3_unfiltered"]
+        lines.append(f"  Table 3 PID, kd={t['kd']:g}, no derivative filter: poles {_poles(t['poles'])}; "
+                     f"stable={t['stable']}")
+        for f in r["table3_filtered"]:
+            lines.append(f"  Table 3 PID, filter N={f['filter_rad_s']:g} rad/s: stable={f['stable']}, "
+                         f"largest pole real part {max(p[0] for p in f['poles']):.4g}")
+        lines.append(f"  Table 3 PID is stable only for a derivative filter N < "
+                     f"{r['table3_max_stable_filter_rad_s']:.4g} rad/s")
+    return "\n".join(lines)
+
+
+def scenario_lines():
+    """One line per scenario in scenarios/: its name and description (a generator: the command
+    line prints each as it comes)."""
+    for path in list_scenarios():
+        yield f"{path.stem:<24} {load_scenario(path).description}"
