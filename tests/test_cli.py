@@ -14,6 +14,8 @@ from conftest import SHORT_SCENARIO
 
 from twin.cli import main
 from twin.io.scenario import list_scenarios, load_scenario
+from twin.model.reduced import build_reduced
+from twin.sim.run import damping_vector, steady_state
 
 SHORT = SHORT_SCENARIO
 
@@ -101,9 +103,22 @@ def test_bad_input_no_traceback_through_the_console_script(tmp_path):
 
 
 @pytest.mark.parametrize("path", list_scenarios(), ids=lambda p: p.stem)
-def test_every_scenario_parses(path):
+def test_every_scenario_starts_from_a_steady_state_that_balances_power(path):
+    # In steady state the motor's power goes into the load and the bearings, none into the
+    # gears: torque x input speed = load torque x output speed + sum of c v^2, to rounding. It
+    # fails if the speeds of the input, the output or a damped member are not along the initial
+    # gear's one free motion (the meshes and closed clutches would then do work).
     sc = load_scenario(path)
-    assert sc.spec.duration_s > 0
+    spec, layout = sc.spec, sc.layout
+    red = build_reduced(layout, spec.params)
+    if red.complement(red.topology(spec.initial_gear)).shape[1] != 1:
+        pytest.skip(f"{spec.initial_gear} has no single steady state")
+    v, torque = steady_state(red, spec)
+    p_in = torque * v[red.index(layout.input)]
+    p_out = spec.load_torque_Nm * v[red.index(layout.output)] + float(damping_vector(red) @ v**2)
+    assert p_in > 0
+    assert p_in == pytest.approx(p_out, rel=1e-9), (p_in, p_out)
+    assert v[red.index(layout.input)] == pytest.approx(spec.controller.set_speed_rad_s, rel=1e-12)
 
 
 def test_benchmark_bad_bank_one_line_exit_2(tmp_path, capsys):

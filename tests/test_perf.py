@@ -4,6 +4,7 @@ speed threshold: the figures depend on the machine)."""
 from __future__ import annotations
 
 import math
+import time
 
 from twin.cli import build_parser
 from twin.perf import bench, table
@@ -13,12 +14,18 @@ KEYS = ("step_cost_ratio_vs_rollout", "realtime_factor", "twin_step_us", "rollou
 
 
 def test_bench_without_diagnosis_returns_positive_finite_figures():
+    t0 = time.perf_counter()
     r = bench(repeats=1, skip_diagnosis=True, run_command=False)
+    elapsed = time.perf_counter() - t0
     for key in KEYS:
         assert isinstance(r[key], float) and math.isfinite(r[key]) and r[key] > 0, (key, r[key])
     assert r["diagnosis_wall_s"] is None and r["realtime_factor_run_command"] is None
     assert r["steps"] == 60000 and r["simulated_s"] == 6.0
-    assert r["step_cost_ratio_vs_rollout"] == r["twin_step_us"] / r["rollout_step_us"]
+    # The figures against a clock of their own: both timed loops ran within the call, so their
+    # per-step costs (in microseconds) times the steps cannot exceed its wall time; a figure in
+    # the wrong unit or over the wrong step count would.
+    assert (r["twin_step_us"] + r["rollout_step_us"]) * r["steps"] * 1e-6 <= elapsed
+    assert r["simulated_s"] / r["realtime_factor"] <= elapsed
     text = table(r)
     assert "step cost ratio vs rollout" in text and "skipped" in text
 
