@@ -8,7 +8,7 @@ the command ends promptly and no worker prints a traceback of its own.
 from __future__ import annotations
 
 import signal
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Callable, Iterable
 
 from twin.progress import Task
@@ -35,16 +35,22 @@ def stop(pool: ProcessPoolExecutor) -> None:
 
 def map_tasks(pool: ProcessPoolExecutor | None, fn: Callable, tasks: Iterable, task: Task | None = None) -> list:
     """``[fn(t) for t in tasks]`` in the pool (here without one), in order; ``task`` advances by
-    one per result. On any exception the pool is stopped (:func:`stop`) and the exception raised."""
-    out = []
-    try:
-        results = pool.map(fn, tasks) if pool is not None else map(fn, tasks)
-        for r in results:
-            out.append(r)
+    one per result, as each comes. On any exception (a task's, the first to come, or Ctrl-C)
+    the pool is stopped (:func:`stop`) and the exception raised."""
+    if pool is None:
+        out = []
+        for t in tasks:
+            out.append(fn(t))
             if task is not None:
                 task.update(1)
+        return out
+    try:
+        futures = [pool.submit(fn, t) for t in tasks]
+        for done in as_completed(futures):
+            done.result()
+            if task is not None:
+                task.update(1)
+        return [f.result() for f in futures]
     except BaseException:
-        if pool is not None:
-            stop(pool)
+        stop(pool)
         raise
-    return out
