@@ -16,10 +16,11 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 import time
 
-from twin.errors import EXIT_INPUT, EXIT_RUN, TwinInputError, TwinRunError
+from twin.errors import EXIT_INPUT, EXIT_RUN, TwinInputError, TwinRunError, near_miss
 from twin.progress import NULL, Bars, Progress
 
 EXIT_INTERRUPTED = 130   # Ctrl-C: 128 + SIGINT, as a shell reports it
@@ -59,22 +60,18 @@ def cmd_run(args, progress: Progress) -> int:
 
 
 def cmd_jump(args, progress: Progress) -> int:
-    from twin.analysis.compare import compare_jumps
     from twin.io.scenario import load_scenario
-    from twin.report.summary import jump_table
-    from twin.sim.run import run
+    from twin.report import text
 
-    scenario = load_scenario(args.scenario)
-    print(jump_table(compare_jumps(run(scenario.spec, progress=progress), scenario.comparison_window_s)))
+    print(text.jump_text(load_scenario(args.scenario), progress=progress))
     return 0
 
 
 def cmd_params(args, progress: Progress) -> int:
     from twin.io.scenario import load_scenario
-    from twin.report import summary, text
+    from twin.report import text
 
-    scenario = load_scenario(args.scenario)
-    print(json.dumps(summary.resolved_parameters(scenario), indent=2) if args.json else text.params_text(scenario))
+    print(text.params_text(load_scenario(args.scenario), as_json=args.json))
     return 0
 
 
@@ -150,16 +147,10 @@ def cmd_testbench(args, progress: Progress) -> int:
 
 
 def cmd_paper(args, progress: Progress) -> int:
-    from twin.io.outputs import json_default
     from twin.io.scenario import load_scenario
-    from twin.paper import outputs as paper_out
-    from twin.paper.phase2 import run_paper
+    from twin.report import text
 
-    scenario = load_scenario(args.scenario)
-    pr = run_paper(scenario)
-    load = scenario.spec.load_torque_Nm
-    print(json.dumps(paper_out.summary_keys(pr, load), indent=2, default=json_default) if args.json
-          else paper_out.report_text(pr, load))
+    print(text.paper_text(load_scenario(args.scenario), as_json=args.json))
     return 0
 
 
@@ -263,7 +254,18 @@ class _Parser(argparse.ArgumentParser):
             field = field.removeprefix("argument ")
         else:
             field, expected = "arguments", message
+        choice = re.match(r"invalid choice: '(.*)' \(choose from (.*)\)$", expected)
+        if choice:   # a mistyped command or --drive value
+            known = re.findall(r"'([^']*)'", choice[2])
+            expected = f"invalid choice '{choice[1]}'{near_miss(choice[1], known)}; expected one of {', '.join(known)}"
         raise TwinInputError(self.prog, field, f"{expected} (see {self.prog} --help)")
+
+    def _print_message(self, message, file=None):
+        """As argparse's, but a closed stdout is not passed over in silence (exit code 141)."""
+        if message:
+            file = file or sys.stderr
+            file.write(message)
+            file.flush()
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -294,7 +296,7 @@ class _Version(argparse.Action):
             version = metadata.version("twin")
         except metadata.PackageNotFoundError:
             from twin import __version__ as version
-        print(f"twin {version}")
+        parser._print_message(f"twin {version}\n", sys.stdout)
         parser.exit()
 
 

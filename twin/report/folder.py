@@ -13,6 +13,8 @@ from pathlib import Path
 from twin.analysis.compare import compare_jumps
 from twin.io.outputs import check_output_dir, staged_dir, write_csv, write_json
 from twin.io.scenario import Scenario
+from twin.paper import outputs as paper_out
+from twin.paper.phase2 import run_paper
 from twin.progress import progress_of
 from twin.report import plots
 from twin.report.summary import gear_ratios, summary, traces
@@ -38,8 +40,6 @@ def run_to_folder(scenario: Scenario, out, *, force: bool = False, progress=None
     result = run(scenario.spec, progress=progress)
     paper_run = None
     if getattr(scenario, "paper", None) is not None:   # the paper's two-phase method (twin.paper)
-        from twin.paper import outputs as paper_out
-        from twin.paper.phase2 import run_paper
         paper_run = run_paper(scenario, phase1_result=result)
         result = paper_run.result                       # phase 2: the joined trace
     jumps = compare_jumps(result, scenario.comparison_window_s)

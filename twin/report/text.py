@@ -1,24 +1,46 @@
-"""What the small commands print: a scenario's resolved parameters, the speed controller's
-closed-loop poles in each gear, the list of scenarios. Each function returns the text (or the
-JSON-ready data); the command line prints it."""
+"""What the small commands print: a scenario's resolved parameters, its jumps, the paper's method
+on it, the speed controller's closed-loop poles in each gear, the list of scenarios. Each
+function returns the text (or the JSON-ready data); the command line prints it."""
 
 from __future__ import annotations
 
+import json
 from typing import Sequence
 
 from twin.analysis import control
+from twin.analysis.compare import compare_jumps
+from twin.io.outputs import json_default
 from twin.io.scenario import Scenario, list_scenarios, load_scenario
 from twin.model.reduced import build_reduced
-from twin.report.summary import resolved_parameters
+from twin.paper import outputs as paper_out
+from twin.paper.phase2 import run_paper
+from twin.report.summary import jump_table, resolved_parameters
+from twin.sim.run import run
 
 
-def params_text(scenario: Scenario) -> str:
-    """One line per resolved parameter, with its unit."""
+def params_text(scenario: Scenario, *, as_json: bool = False) -> str:
+    """One line per resolved parameter, with its unit (or all of them as JSON)."""
+    if as_json:
+        return json.dumps(resolved_parameters(scenario), indent=2)
     lines = []
     for k, v in resolved_parameters(scenario).items():
         unit = scenario.layout.parameters[k].unit if k in scenario.layout.parameters else ""
         lines.append(f"{k:<18} {v}{' ' + unit if unit and unit != '1' else ''}")
     return "\n".join(lines)
+
+
+def jump_text(scenario: Scenario, *, progress=None) -> str:
+    """The analytic velocity jump beside MuJoCo's, for every shift of a run of ``scenario``."""
+    return jump_table(compare_jumps(run(scenario.spec, progress=progress), scenario.comparison_window_s))
+
+
+def paper_text(scenario: Scenario, *, as_json: bool = False) -> str:
+    """The paper's two-phase method on ``scenario`` (twin.paper), as a report or as JSON."""
+    pr = run_paper(scenario)
+    load = scenario.spec.load_torque_Nm
+    if as_json:
+        return json.dumps(paper_out.summary_keys(pr, load), indent=2, default=json_default)
+    return paper_out.report_text(pr, load)
 
 
 def controller_rows(scenario: Scenario, table3_kd: float, filters: Sequence[float]) -> list[dict]:
