@@ -77,19 +77,17 @@ def cmd_params(args, progress: Progress) -> int:
 
 def cmd_model(args, progress: Progress) -> int:
     from twin.io import layouts
-    from twin.io.outputs import write_text
 
     layout = layouts.load_layout(args.name)
-    xml, target = layouts.model_xml(layout), layouts.model_file(layout)
     if args.write:
-        write_text(target, xml)
-        print(f"wrote {target}")
+        print(f"wrote {layouts.write_model_file(layout)}")
         return 0
     if args.check:
-        same = target.exists() and target.read_text() == xml
-        print(f"{target}: {'up to date' if same else 'differs from layout.toml; run: python -m twin model ' + layout.name + ' --write'}")
+        same = layouts.model_file_current(layout)
+        print(f"{layouts.model_file(layout)}: "
+              f"{'up to date' if same else f'differs from layout.toml; run: twin model {layout.name} --write'}")
         return 0 if same else 1
-    sys.stdout.write(xml)
+    sys.stdout.write(layouts.model_xml(layout))
     return 0
 
 

@@ -7,6 +7,7 @@ from types import MappingProxyType
 
 from twin.errors import TwinInputError, near_miss
 from twin.io.config import read_toml, require
+from twin.io.outputs import write_text
 from twin.model.controller import Controller
 from twin.model.mjcf import build_xml
 from twin.model.layout import (
@@ -133,3 +134,15 @@ def model_xml(layout: Layout) -> str:
     """The MJCF of ``layout`` at its nominal parameters, in its first gear (what :func:`model_file` holds)."""
     return build_xml(layout, layout.nominal(), gains=layout.controller,
                      active_clutches=layout.gears[next(iter(layout.gears))])
+
+
+def model_file_current(layout: Layout) -> bool:
+    """Whether :func:`model_file` holds what :func:`model_xml` generates now."""
+    target = model_file(layout)
+    return target.is_file() and target.read_text() == model_xml(layout)
+
+
+def write_model_file(layout: Layout) -> Path:
+    """Rewrite :func:`model_file` from the layout (whole: a failed write leaves the old file)."""
+    write_text(model_file(layout), model_xml(layout))
+    return model_file(layout)
