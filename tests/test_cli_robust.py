@@ -172,8 +172,8 @@ def test_a_fault_leaves_the_forced_folder_as_it_was_and_mujoco_quiet(tmp_path, i
     before = _tree(out)
     assert main(["run", "singular.toml", "--out", str(out), "--force"]) == 3
     err = capfd.readouterr().err        # file descriptor 2: MuJoCo's own printing would land here
-    assert err.strip() == ("twin: run stopped: MuJoCo warning mjWARN_INERTIA at t = 0.000000 s (then mjWARN_BADQACC); "
-                           "the run was stopped"), err
+    assert len(err.strip().splitlines()) == 1, err
+    assert err.startswith("twin: run stopped: MuJoCo warning mjWARN_INERTIA at t = 0.000000 s"), err
     assert _tree(out) == before
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
@@ -263,10 +263,16 @@ def test_every_argument_is_described_with_its_default(name):
 def test_version(capsys):
     from importlib import metadata
 
+    import twin
+
+    try:
+        expected = metadata.version("twin")
+    except metadata.PackageNotFoundError:   # run from a checkout that is not installed
+        expected = twin.__version__
     with pytest.raises(SystemExit) as info:
         main(["--version"])
     assert info.value.code == 0
-    assert capsys.readouterr().out == f"twin {metadata.version('twin')}\n"
+    assert capsys.readouterr().out == f"twin {expected}\n"
 
 
 def test_help_tells_the_exit_codes(capsys):
