@@ -26,7 +26,7 @@ from twin.progress import NULL, Bars, Progress
 EXIT_INTERRUPTED = 130   # Ctrl-C: 128 + SIGINT, as a shell reports it
 EXIT_PIPE = 141          # stdout closed early (e.g. `| head`): 128 + SIGPIPE, as a shell reports it
 EXIT_INTERNAL = 4        # a bug: one line, and the traceback with TWIN_TRACEBACK=1
-PROGRESS_DELAY_S = 2.0   # a progress bar shows only for work that has taken longer than this
+PROGRESS_DELAY_S = 2.0   # twin run shows its bar only once the run has taken longer than this
 
 EPILOG = f"""\
 exit codes:
@@ -443,7 +443,10 @@ def _progress_for(args) -> Progress:
             wanted = sys.stderr.isatty()
         except (AttributeError, ValueError):
             wanted = False
-    return Bars(sys.stderr, delay_s=PROGRESS_DELAY_S) if wanted else NULL
+    if not wanted:
+        return NULL
+    # a run is often over in a second: no bar for it; the other commands count long steps
+    return Bars(sys.stderr, delay_s=PROGRESS_DELAY_S if getattr(args, "command", None) == "run" else 0.0)
 
 
 def main(argv=None) -> int:
