@@ -158,7 +158,7 @@ def cmd_diagnose(args, progress: Progress) -> int:
 
     result = diagnose_to_folder(load_scenario(args.scenario), args.recording, args.out, validate=args.validate,
                                 jobs=args.jobs, drive=args.drive, force=args.force, progress=progress)
-    print(f"verdict: {result['verdict']} ({result['wall_time_s']:.1f} s); wrote {args.out}/diagnosis.json, "
+    print(f"verdict: {result.verdict.label} ({result.wall_time_s:.1f} s); wrote {args.out}/diagnosis.json, "
           "report.md and 2 plots")
     return 0
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from twin.diagnosis.report import report_markdown
+from twin.diagnosis.result import DiagnosisResult
 from twin.diagnosis.verdict import diagnose
 from twin.io.outputs import check_output_dir, staged_dir, write_json, write_text
 from twin.io.recording import read_recording
@@ -17,13 +18,19 @@ from twin.report import plots
 FILES = ("diagnosis.json", "report.md", "diagnosis_overlay.png", "diagnosis_residuals.png")
 
 
-def write_diagnosis(out, result: dict, arrays: dict, recording_name: str, *, force: bool = False) -> tuple[str, ...]:
+def write_diagnosis(out, result: DiagnosisResult, arrays: dict, recording_name: str, *,
+                    force: bool = False) -> tuple[str, ...]:
     """Write the folder ``out`` whole from what :func:`twin.diagnosis.verdict.diagnose` returned."""
+    summary = result.to_json()
+    shift_times = arrays["shift_times"]
     figures = {"diagnosis_overlay.png": plots.plot_diagnosis_overlay(arrays, f"{recording_name}: "
-                                                                             f"verdict {result['verdict']}"),
-               "diagnosis_residuals.png": plots.plot_diagnosis_residuals(arrays, result["mismatch"])}
+                                                                             f"verdict {summary['verdict']}",
+                                                                     mismatch=summary["mismatch"],
+                                                                     shift_times=shift_times),
+               "diagnosis_residuals.png": plots.plot_diagnosis_residuals(arrays, summary["mismatch"],
+                                                                         shift_times=shift_times)}
     with staged_dir(out, force=force) as tmp:
-        write_json(tmp / "diagnosis.json", result)
+        write_json(tmp / "diagnosis.json", summary)
         write_text(tmp / "report.md", report_markdown(result))
         for name, fig in figures.items():
             fig.savefig(tmp / name, dpi=110)
@@ -31,7 +38,7 @@ def write_diagnosis(out, result: dict, arrays: dict, recording_name: str, *, for
 
 
 def diagnose_to_folder(scenario: Scenario, recording, out, *, validate=None, jobs: int = 2, drive: str = "controller",
-                       force: bool = False, progress=None) -> dict:
+                       force: bool = False, progress=None) -> DiagnosisResult:
     """Check the recordings and ``out``, diagnose, write the folder; returns the result."""
     for path in (recording, validate):
         if path is not None:

@@ -27,26 +27,49 @@ The steps (docs/diagnosis.md, "The method"):
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
 from twin.diagnosis.evaluate import simulate
 from twin.diagnosis.experiment import experiment
-from twin.diagnosis.params import Nuisance, with_nuisance
+from twin.diagnosis.measurement import sensor_findings
+from twin.diagnosis.params import Fit, Nuisance, with_nuisance
+from twin.diagnosis.result import (
+    CalibrationParam,
+    Candidate,
+    DiagnosisResult,
+    FittedEffect,
+    FittedParam,
+    MismatchWindow,
+    ValidationResult,
+    Verdict,
+    VerdictKind,
+)
 from twin.diagnosis.rules import (
+    EVENT_ALLOWANCE_SIGMA,
     EVIDENCE_MIN,
+    LOCATE_WINDOW_S,
+    MODEL_FORM_CHI2,
+    MODEL_FORM_WINDOW_SIGMA,
+    NUISANCE_BOUND,
     PAIR_RELATIVE,
     PAIR_TOP,
+    PLAUSIBLE_SIGMAS,
     REFINE_TOP,
     TIE_MARGIN,
-    UNEXPLAINED_CHI2,
-    UNEXPLAINED_FRACTION,
     UNEXPLAINED_MIN_S,
-    UNEXPLAINED_SIGMA,
 )
 from twin.diagnosis.search import Diagnosis
-from twin.diagnosis.stats import channel_tau, locate, noise_sigma, residuals
+from twin.diagnosis.stats import (
+    engagement_windows,
+    locate,
+    noise_sigma,
+    residuals,
+    significance_threshold,
+    whitened,
+)
 from twin.effects import EFFECTS
 from twin.io.scenario import Scenario
 from twin.progress import progress_of
@@ -62,14 +85,45 @@ def _describe_residual(windows: list[dict]) -> str:
     return "; ".join(parts)
 
 
+def _candidate(fit: Fit, base_score: float) -> Candidate:
+    """A fitted model as a result record: each effect's parameters with unit and uncertainty."""
+    effects = []
+    for i, e in enumerate(fit.effects):
+        free = {name for j, name in fit.free if j == i}
+        params = tuple(FittedParam(name=k, value=float(v), unit=EFFECTS[e.id].param(k).unit,
+                                   std=fit.param_std.get((i, k)) if k in free else None, fixed=k not in free)
+                       for k, v in e.values.items())
+        effects.append(FittedEffect(id=e.id, options=dict(e.options), params=params))
+    return Candidate(label=fit.label, effects=tuple(effects), score=base_score - fit.stats.bic_eff,
+                     bic_eff=fit.stats.bic_eff, chi2=fit.stats.chi2, n_params=fit.stats.k)
+
+
+
+def plausibility_findings(dg: Diagnosis, fit: Fit) -> list[str]:
+    """A calibrated parameter further than PLAUSIBLE_SIGMAS tolerance sigmas from nominal, or at its
+    bound, and a sensor far from its prior: each a finding in words, never a silent nuisance."""
+    out = []
+    for name, x, s in zip(dg.nuis.names, fit.x_nuis, dg.nuis.sigma):
+        at_bound = abs(x) >= NUISANCE_BOUND * (1 - 1e-6)
+        if abs(x) > PLAUSIBLE_SIGMAS * s or at_bound:
+            what, _, member = name.partition(":")
+            out.append(f"the {member + ' ' if member else ''}{what} fits at {x:+.1%}{' (its bound)' if at_bound else ''}, "
+                       f"{abs(x) / s:.0f} sigma outside its tolerance of +-{s * math.sqrt(3):.0%}")
+    out += sensor_findings(fit.sensor or {}, sigmas=PLAUSIBLE_SIGMAS)
+    return out
+
+
 def _depends(eid: str) -> str:
     """What separates two effects that fit equally well: a change of condition one depends on."""
     return EFFECTS[eid].separated_by if eid in EFFECTS else "?"
 
 
 def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: int = 2,
-             max_nfev: int = 4, drive: str = "controller", progress=None) -> tuple[dict, dict]:
-    """The whole diagnosis: (what diagnosis.json holds, arrays for the plots). ``progress``
+             max_nfev: int = 4, drive: str = "controller",
+             allowance: dict | None = None, progress=None) -> tuple[DiagnosisResult, dict]:
+    """The whole diagnosis: (its result, whose ``to_json()`` is diagnosis.json; arrays for the plots).
+    ``allowance``: the event-model allowance per channel, by default the measured one
+    (EVENT_ALLOWANCE_SIGMA); twin.diagnosis.allowance measures it. ``progress``
     (:mod:`twin.progress`) counts its stages and, within them, the batches of simulations."""
     t_start = time.perf_counter()
     dg = Diagnosis(scenario, recording_path, jobs=jobs, max_nfev=max_nfev, drive=drive)
@@ -77,14 +131,18 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
     dg.ev.progress = progress_of(progress)
     try:
         exp = dg.exp
-        sim_nom, r_nom = dg.nominal()
+        nom = dg.nominal()
+        sim_nom, r_nom = nom.sim, nom.residual
         mismatch = locate(exp, r_nom)
         stages.update(1, done="nominal", simulations=dg.ev.count)
-        # noise structure: the autocorrelation of the calibrated twin's residual, refined below with
-        # the best model's (the whitest plausible residual)
-        dg.tau = {c: 1.0 for c in exp.channels}
+        # the event-model allowance: the noise inflated over each engagement by the model-form
+        # residual measured there on rigs of other form (twin.diagnosis.rules)
+        engagements = engagement_windows(exp, nom.locks)
+        dg.set_event_allowance(engagements, EVENT_ALLOWANCE_SIGMA if allowance is None else allowance)
         cal = dg.calibrate()
-        dg.tau = channel_tau(exp, cal.residual)
+        # noise structure: the AR model of the calibrated twin's residual, refined below with the
+        # best model's (the whitest plausible residual)
+        dg.set_noise(cal.residual)
         stages.update(1, done="calibration", simulations=dg.ev.count)
         screened = sorted(dg.screen(), key=lambda s: s[0])
         stages.update(1, done="screening", simulations=dg.ev.count)
@@ -100,11 +158,11 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         singles = fits[1:]
         stages.update(1, done="refits", simulations=dg.ev.count)
         # the best single, polished jointly with the whole calibration
-        best0 = min(singles, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
+        best0 = min(singles, key=lambda f: f.cost())
         polished = dg.polish(best0)
         fits[fits.index(best0)] = polished
         singles = fits[1:]
-        singles_sorted = sorted(singles, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
+        singles_sorted = sorted(singles, key=lambda f: f.cost())
         stages.update(1, done="polish", simulations=dg.ev.count)
         # pairs only where the best single still leaves a located mismatch
         leftover = [w for w in locate(exp, polished.residual) if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S]
@@ -118,13 +176,13 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                                                    (fb.effects[0].id, dict(fb.effects[0].options))],
                                                   [dict(fa.effects[0].values), dict(fb.effects[0].values)]))
         if pair_fits:
-            bp = min(pair_fits, key=lambda f: float(f.residual @ f.residual + f.prior @ f.prior))
+            bp = min(pair_fits, key=lambda f: f.cost())
             pair_fits[pair_fits.index(bp)] = dg.polish(bp)
         fits += pair_fits
         stages.update(1, done="pairs", simulations=dg.ev.count)
         # statistics on the effective sample count, tau from the best model's residual
         best_raw = min(fits, key=lambda f: float(f.residual @ f.residual))
-        dg.tau = channel_tau(exp, best_raw.residual)
+        dg.set_noise(best_raw.residual)
         for f in fits:
             f.stats = dg._stats(f)
         by_score = sorted(fits, key=lambda f: f.stats.bic_eff)
@@ -145,20 +203,26 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                 drops = dg.drop_one(best_pair)
                 if all((d - best_pair.stats.chi2) * ratio >= EVIDENCE_MIN for d in drops):
                     chosen = best_pair
-        nominal_peak = {}
-        for m in mismatch:
-            nominal_peak[m["channel"]] = max(nominal_peak.get(m["channel"], 0.0), m["peak_sigma"])
-        remaining = [w for w in locate(exp, chosen.residual, sigma_threshold=UNEXPLAINED_SIGMA)
-                     if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S
-                     and w["peak_sigma"] > UNEXPLAINED_FRACTION * nominal_peak.get(w["channel"], 0.0)]
+        # what the chosen model leaves: windows of its whitened residual that white noise would reach
+        # anywhere in the recording with probability below SIGNIFICANCE_ALPHA, as long as a shift's
+        # dynamics at least, and above what rigs of other form leave with no effect
         n = len(exp.recording.time_s)
-        reduced_chi2 = float(chosen.residual @ chosen.residual) / (n * len(exp.channels))
+        white = whitened(exp, chosen.residual, dg.noise)
+        w = max(1, round(LOCATE_WINDOW_S * exp.recording.meta.sample_rate_hz))
+        level = max(significance_threshold(len(exp.channels) * n / w), MODEL_FORM_WINDOW_SIGMA)
+        remaining = [m for m in locate(exp, white, sigma_threshold=level)
+                     if m["t_end_s"] - m["t_start_s"] >= UNEXPLAINED_MIN_S]
+        reduced_chi2 = float(white @ white) / max(1, int(np.count_nonzero(white)))
+        smoothed = np.abs(np.concatenate([np.convolve(white[i * n:(i + 1) * n], np.ones(w) / w, mode="same")
+                                          for i in range(len(exp.channels))])) * math.sqrt(w)
         verdict = chosen.label
         unexplained_note = None
-        if remaining or reduced_chi2 > UNEXPLAINED_CHI2:
-            unexplained_note = _describe_residual(remaining) + f"; reduced chi-square {reduced_chi2:.2f}"
+        if remaining or reduced_chi2 > MODEL_FORM_CHI2:
+            unexplained_note = (_describe_residual(remaining) + f" (whitened; significant above {level:.1f} sigma)"
+                                f"; whitened reduced chi-square {reduced_chi2:.2f}")
             if chosen is cal or remaining:
                 verdict = "unexplained"
+        findings = plausibility_findings(dg, chosen)
         # ties
         ties = []
         if chosen is not cal:
@@ -177,60 +241,73 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                         f"would separate them")
 
         def rms(r):
-            return {c: float(np.sqrt(np.mean(r[i * n:(i + 1) * n] ** 2)) * dg.sigma[c]) for i, c in enumerate(exp.channels)}
+            return {c: float(np.sqrt(np.mean((r[i * n:(i + 1) * n] * dg.sigma_t[c]) ** 2))) for i, c in enumerate(exp.channels)}
 
-        candidates = []
-        for f in by_score:
-            candidates.append({"effect": f.label, "params": f.params_json(), "score": base_score - f.stats.bic_eff,
-                               "bic_eff": f.stats.bic_eff, "chi2": f.stats.chi2, "n_params": f.stats.k})
-        result = {
-            "scenario": str(scenario.path), "recording": str(recording_path), "drive": exp.drive,
-            "noise_sigma": dg.sigma,
-            "autocorrelation_time_samples": dg.tau,
-            "effective_samples": cal.stats.n_eff,
-            "mismatch": [{k: m[k] for k in ("channel", "t_start_s", "t_end_s", "peak_sigma")} for m in mismatch],
-            "mismatch_detail": mismatch,
-            "verdict": verdict,
-            "chosen": chosen.label,
-            "chosen_params": chosen.params_json(),
-            "chosen_score": base_score - chosen.stats.bic_eff,
-            "candidates": candidates,
-            "calibration": dict(zip(dg.nuis.names, map(float, chosen.x_nuis))),
-            "rms_before": rms(r_nom), "rms_calibrated": rms(cal.residual), "rms_after": rms(chosen.residual),
-            "remaining_mismatch": remaining,
-            "unexplained": unexplained_note,
-            "indistinguishable": tie_note,
-            "simulations": dg.ev.count,
-        }
+        candidates = {id(f): _candidate(f, base_score) for f in by_score}
+        if verdict == "unexplained":
+            kind = VerdictKind.UNEXPLAINED
+        elif chosen is cal:
+            kind = VerdictKind.NONE
+        else:
+            kind = VerdictKind.INDISTINGUISHABLE if ties else VerdictKind.EFFECTS
+        named = tuple(chosen.effects) if kind in (VerdictKind.EFFECTS, VerdictKind.INDISTINGUISHABLE) else ()
+        parts = dict(
+            scenario=str(scenario.path), recording=str(recording_path), drive=exp.drive,
+            noise_sigma=dict(dg.sigma), autocorrelation_time_samples=dict(dg.tau),
+            effective_samples=cal.stats.n_eff, samples=n * len(exp.channels), chi2_nominal=float(r_nom @ r_nom),
+            mismatch=tuple(MismatchWindow(**m) for m in mismatch),
+            verdict=Verdict(kind=kind, effects=named, tied=tuple(f.label for f in ties) if named else ()),
+            chosen=candidates[id(chosen)], candidates=tuple(candidates[id(f)] for f in by_score),
+            calibration=tuple(CalibrationParam(name=nm, value=float(x), prior_sigma=float(s), calibration_only=float(xc))
+                              for nm, x, s, xc in zip(dg.nuis.names, chosen.x_nuis, dg.nuis.sigma, cal.x_nuis)),
+            rms_before=rms(r_nom), rms_calibrated=rms(cal.residual), rms_after=rms(chosen.residual),
+            remaining_mismatch=tuple(MismatchWindow(**m) for m in remaining),
+            unexplained=unexplained_note, indistinguishable=tie_note, simulations=dg.ev.count,
+        )
         arrays = {"t": exp.recording.time_s, "recording": dict(exp.recording.channels), "nominal": sim_nom,
-                  "r_before": r_nom, "r_after": chosen.residual, "sigma": dg.sigma, "channels": exp.channels}
-        chosen_sims = dg.ev.many(dg._tasks([chosen.effects], [chosen.x_nuis]))
-        arrays["fitted"] = chosen_sims[0]
+                  "r_before": r_nom, "r_after": chosen.residual, "sigma": dg.sigma, "channels": exp.channels,
+                  "shift_times": tuple(s.t_s for s in exp.spec.shifts)}
+        (chosen_sim,) = dg.ev.many(dg._tasks([chosen.effects], [chosen.x_nuis], fine=True))
+        arrays["fitted"] = dg.observed(chosen.sensor, chosen_sim) if chosen_sim is not None else sim_nom
+        parts.update(residual_level={"whitened_reduced_chi2": reduced_chi2,
+                                     "whitened_peak_sigma": float(smoothed.max()) if smoothed.size else 0.0,
+                                     "significance_sigma": level, "engagements_s": [list(e) for e in engagements]},
+                     sensor_chain={c: f.to_json() for c, f in (chosen.sensor or {}).items()},
+                     noise_model={c: m.to_json() for c, m in dg.noise.items()}, findings=tuple(findings))
         stages.update(1, done="verdict", simulations=dg.ev.count)
     finally:
         dg.close()
 
+    validation = None
     if validate_path is not None:
-        result["validation"] = validate(scenario, validate_path, chosen.effects, dg.nuis, chosen.x_nuis, cal.x_nuis,
-                                        drive)
+        validation = validate(scenario, validate_path, chosen.effects, dg.nuis, chosen.x_nuis, cal.x_nuis, drive,
+                              sensors=(sensor_values(cal), sensor_values(chosen)))
         stages.update(1, done="validation")
     stages.close()
-    result["wall_time_s"] = time.perf_counter() - t_start
-    return result, arrays
+    return DiagnosisResult(**parts, validation=validation, wall_time_s=time.perf_counter() - t_start), arrays
 
 
-def validate(scenario: Scenario, path, effects, nuis: Nuisance, x_chosen, x_cal, drive="controller") -> dict:
+def sensor_values(fit: Fit) -> dict | None:
+    """A model's fitted sensors as channel -> (delay, filter, gain, offset), or None."""
+    if not fit.sensor:
+        return None
+    return {c: f.params() for c, f in fit.sensor.items()}
+
+
+def validate(scenario: Scenario, path, effects, nuis: Nuisance, x_chosen, x_cal,
+             drive="controller", *, sensors=(None, None)) -> ValidationResult:
     """The fitted model applied unchanged to a held-out recording: RMS per channel before
-    (nominal twin), calibrated only, and after (calibration + fitted effects)."""
+    (nominal twin, documented sensors), calibrated only, and after (calibration + fitted effects),
+    each with the sensors fitted with it (``sensors``: the calibrated twin's, the chosen model's)."""
     exp = experiment(scenario, path, drive)
     sigma = {c: noise_sigma(exp.recording.channels[c]) for c in exp.channels}
     n = len(exp.recording.time_s)
 
-    def rms_of(effs, x):
-        sim = simulate(exp, effs, with_nuisance(exp.spec, nuis, x))
+    def rms_of(effs, x, sensor):
+        sim = simulate(exp, effs, with_nuisance(exp.spec, nuis, x), sensor=sensor)
         r = residuals(exp, sim, sigma)
         return {c: float(np.sqrt(np.mean(r[i * n:(i + 1) * n] ** 2)) * sigma[c]) for i, c in enumerate(exp.channels)}
 
     zero = np.zeros(len(nuis.names))
-    return {"recording": str(path), "rms_before": rms_of([], zero), "rms_calibrated": rms_of([], x_cal),
-            "rms_after": rms_of(effects, x_chosen)}
+    return ValidationResult(recording=str(path), rms_before=rms_of([], zero, None),
+                            rms_calibrated=rms_of([], x_cal, sensors[0]), rms_after=rms_of(effects, x_chosen, sensors[1]))

@@ -17,7 +17,7 @@ from twin.paper import outputs as paper_out
 from twin.paper.phase2 import run_paper
 from twin.progress import progress_of
 from twin.report import plots
-from twin.report.summary import gear_ratios, summary, traces
+from twin.report.summary import run_plot_spec, summary, traces
 from twin.sim.run import run
 
 
@@ -46,8 +46,7 @@ def run_to_folder(scenario: Scenario, out, *, force: bool = False, progress=None
     summ = summary(scenario, result, jumps)
     summ["wall_time_s"] = time.perf_counter() - t0
     tr = traces(result, scenario.output_rate_hz)
-    shift_times = [s.t_s for s in scenario.spec.shifts]
-    figures = plots.run_figures(tr, shift_times, gear_ratios(scenario), title=scenario.name)
+    figures = plots.run_figures(tr, run_plot_spec(scenario, summ), title=scenario.name)
     if paper_run is not None:
         summ.update(paper_out.summary_keys(paper_run, scenario.spec.load_torque_Nm))
         tr = paper_out.extend_traces(paper_run, tr, scenario.output_rate_hz)
