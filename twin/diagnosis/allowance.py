@@ -31,6 +31,7 @@ import numpy as np
 
 from twin.diagnosis.search import Diagnosis
 from twin.diagnosis.stats import engagement_windows
+from twin.io.outputs import write_text
 from twin.diagnosis.verdict import diagnose
 from twin.io.recording import write_recording
 from twin.io.scenario import load_scenario
@@ -122,7 +123,7 @@ def main(argv=None) -> int:
                   args.seeds, jobs=args.jobs)
     text = json.dumps(out, indent=2)
     if args.out:
-        Path(args.out).write_text(text + "\n")
+        write_text(args.out, text + "\n")
     print(text)
     return 0
 

@@ -73,6 +73,7 @@ from twin.diagnosis.stats import (
 )
 from twin.effects import EFFECTS
 from twin.io.scenario import Scenario
+from twin.progress import progress_of
 
 
 def _describe_residual(windows: list[dict]) -> str:
@@ -120,17 +121,21 @@ def _depends(eid: str) -> str:
 
 def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: int = 2,
              max_nfev: int = 4, drive: str = "controller",
-             allowance: dict | None = None) -> tuple[DiagnosisResult, dict]:
+             allowance: dict | None = None, progress=None) -> tuple[DiagnosisResult, dict]:
     """The whole diagnosis: (its result, whose ``to_json()`` is diagnosis.json; arrays for the plots).
     ``allowance``: the event-model allowance per channel, by default the measured one
-    (EVENT_ALLOWANCE_SIGMA); twin.diagnosis.allowance measures it."""
+    (EVENT_ALLOWANCE_SIGMA); twin.diagnosis.allowance measures it. ``progress``
+    (:mod:`twin.progress`) counts its stages and, within them, the batches of simulations."""
     t_start = time.perf_counter()
     dg = Diagnosis(scenario, recording_path, jobs=jobs, max_nfev=max_nfev, drive=drive)
+    stages = progress_of(progress).task("diagnosis", total=7 + (validate_path is not None), unit="stage")
+    dg.ev.progress = progress_of(progress)
     try:
         exp = dg.exp
         nom = dg.nominal()
         sim_nom, r_nom = nom.sim, nom.residual
         mismatch = locate(exp, r_nom)
+        stages.update(1, done="nominal", simulations=dg.ev.count)
         # the event-model allowance: the noise inflated over each engagement by the model-form
         # residual measured there on rigs of other form (twin.diagnosis.rules)
         engagements = engagement_windows(exp, nom.locks)
@@ -139,7 +144,9 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         # noise structure: the AR model of the calibrated twin's residual, refined below with the
         # best model's (the whitest plausible residual)
         dg.set_noise(cal.residual)
+        stages.update(1, done="calibration", simulations=dg.ev.count)
         screened = sorted(dg.screen(), key=lambda s: s[0])
+        stages.update(1, done="screening", simulations=dg.ev.count)
         best_by_variant = {}
         for chi2, eid, opts, vals in screened:
             key = (eid, tuple(sorted(opts.items())))
@@ -150,12 +157,14 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         for chi2, eid, opts, vals in ranked[:REFINE_TOP]:
             fits.append(dg.fit_candidate([(eid, opts)], [vals]))
         singles = fits[1:]
+        stages.update(1, done="refits", simulations=dg.ev.count)
         # the best single, polished jointly with the whole calibration
         best0 = min(singles, key=lambda f: f.cost())
         polished = dg.polish(best0)
         fits[fits.index(best0)] = polished
         singles = fits[1:]
         singles_sorted = sorted(singles, key=lambda f: f.cost())
+        stages.update(1, done="polish", simulations=dg.ev.count)
         # pairs only where the best single still leaves a located mismatch
         leftover = [w for w in locate(exp, polished.residual) if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S]
         pair_fits = []
@@ -171,6 +180,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
             bp = min(pair_fits, key=lambda f: f.cost())
             pair_fits[pair_fits.index(bp)] = dg.polish(bp)
         fits += pair_fits
+        stages.update(1, done="pairs", simulations=dg.ev.count)
         # statistics on the effective sample count, tau from the best model's residual
         best_raw = min(fits, key=lambda f: float(f.residual @ f.residual))
         dg.set_noise(best_raw.residual)
@@ -266,6 +276,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                                      "significance_sigma": level, "engagements_s": [list(e) for e in engagements]},
                      sensor_chain={c: f.to_json() for c, f in (chosen.sensor or {}).items()},
                      noise_model={c: m.to_json() for c, m in dg.noise.items()}, findings=tuple(findings))
+        stages.update(1, done="verdict", simulations=dg.ev.count)
     finally:
         dg.close()
 
@@ -273,6 +284,8 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
     if validate_path is not None:
         validation = validate(scenario, validate_path, chosen.effects, dg.nuis, chosen.x_nuis, cal.x_nuis, drive,
                               sensors=(sensor_values(cal), sensor_values(chosen)))
+        stages.update(1, done="validation")
+    stages.close()
     return DiagnosisResult(**parts, validation=validation, wall_time_s=time.perf_counter() - t_start), arrays
 
 
