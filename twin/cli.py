@@ -51,7 +51,7 @@ bars go to stderr when it is a terminal (--progress / --no-progress to choose).
 
 def cmd_run(args, progress: Progress) -> int:
     from twin.io.scenario import load_scenario
-    from twin.report.folder import run_to_folder
+    from twin.commands.run_folder import run_to_folder
 
     done = run_to_folder(load_scenario(args.scenario), args.out, force=args.force, progress=progress)
     print(f"wrote {args.out}/traces.csv, summary.json and {len(done.files) - 2} plots ({done.shifts} shift(s), "
@@ -61,7 +61,7 @@ def cmd_run(args, progress: Progress) -> int:
 
 def cmd_jump(args, progress: Progress) -> int:
     from twin.io.scenario import load_scenario
-    from twin.report import text
+    from twin.commands import text
 
     print(text.jump_text(load_scenario(args.scenario), progress=progress))
     return 0
@@ -69,7 +69,7 @@ def cmd_jump(args, progress: Progress) -> int:
 
 def cmd_params(args, progress: Progress) -> int:
     from twin.io.scenario import load_scenario
-    from twin.report import text
+    from twin.commands import text
 
     print(text.params_text(load_scenario(args.scenario), as_json=args.json))
     return 0
@@ -93,7 +93,7 @@ def cmd_model(args, progress: Progress) -> int:
 
 def cmd_controller(args, progress: Progress) -> int:
     from twin.io.scenario import load_scenario
-    from twin.report import text
+    from twin.commands import text
 
     rows = text.controller_rows(load_scenario(args.scenario), args.table3_kd, args.filters)
     print(json.dumps(rows, indent=2) if args.json else text.controller_text(rows))
@@ -146,7 +146,7 @@ def cmd_testbench(args, progress: Progress) -> int:
 
 def cmd_paper(args, progress: Progress) -> int:
     from twin.io.scenario import load_scenario
-    from twin.report import text
+    from twin.commands import text
 
     print(text.paper_text(load_scenario(args.scenario), as_json=args.json))
     return 0
@@ -193,7 +193,7 @@ def cmd_bench(args, progress: Progress) -> int:
 
 
 def cmd_list(args, progress: Progress) -> int:
-    from twin.report.text import scenario_lines
+    from twin.commands.text import scenario_lines
 
     for line in scenario_lines():
         print(line)

@@ -9,7 +9,7 @@
 (b) The paper scenario's real-time factor: simulated seconds over the wall seconds of
     :func:`twin.sim.run` (the physics and its recording); beside it, the same for the whole
     ``twin run`` path (parse with :func:`twin.io.scenario.load_scenario`, then
-    :func:`twin.report.folder.run_to_folder`, the function the command calls: run, jump
+    :func:`twin.commands.run_folder.run_to_folder`, the function the command calls: run, jump
     comparison, summary, four plots, files).
 (c) The diagnosis wall time for one case of the test-bench bank (``scenarios/bench_base.toml``,
     made with :func:`twin.rig.bank.make_bank` with ``limit=1`` in a temporary folder), timed
@@ -37,7 +37,7 @@ from mujoco import rollout
 from twin.diagnosis.verdict import diagnose
 from twin.io.scenario import load_scenario
 from twin.progress import progress_of
-from twin.report.folder import run_to_folder
+from twin.commands.run_folder import run_to_folder
 from twin.rig.bank import make_bank
 from twin.sim.faults import quiet_mujoco
 from twin.sim.run import compile_model, run
