@@ -131,7 +131,7 @@ def cmd_testbench(args, progress: Progress) -> int:
     scenario = load_scenario(args.scenario or "bench_base")
     if args.bank:
         answers = bank.make_bank(scenario, args.bank, args.answers, seed=args.seed, jobs=args.jobs or 2,
-                                 limit=args.limit, force=args.force, progress=progress)
+                                 limit=args.limit, force=args.force, progress=progress, rigs=tuple(args.rigs))
         print(f"wrote {len(answers['cases'])} cases to {args.bank}/cases and the key to {args.answers} "
               f"in {time.perf_counter() - t0:.1f} s")
         return 0
@@ -366,6 +366,9 @@ def build_parser() -> argparse.ArgumentParser:
     tb.add_argument("--jobs", type=JOBS, metavar="N", help="with --bank: parallel processes (default: 2)")
     tb.add_argument("--limit", type=whole(1, 10**6, "a number of cases"), metavar="N",
                     help="with --bank: only the first N cases, for a quick look (default: all)")
+    tb.add_argument("--rigs", type=rig_list, default="bench,stepped,reduced_ode,daq", metavar="R,R",
+                    help="with --bank: the rigs the cases are drawn from, in turn: bench (the twin's own test "
+                         "bench) and the zoo's variants stepped, reduced_ode, daq (default: %(default)s)")
     writes(tb, "an existing output folder or answer file")
     long_running(tb)
 
@@ -447,6 +450,18 @@ def _progress_for(args) -> Progress:
         return NULL
     # a run is often over in a second: no bar for it; the other commands count long steps
     return Bars(sys.stderr, delay_s=PROGRESS_DELAY_S if getattr(args, "command", None) == "run" else 0.0)
+
+
+def rig_list(text: str) -> list[str]:
+    """--rigs: comma-separated rig names (argparse type: a bad one is a one-line error)."""
+    known = ("bench", "stepped", "reduced_ode", "daq")
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    for n in names:
+        if n not in known:
+            raise argparse.ArgumentTypeError(f"unknown rig '{n}'; expected some of {', '.join(known)}")
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected some of {', '.join(known)}")
+    return names
 
 
 def main(argv=None) -> int:

@@ -102,8 +102,16 @@ def score(results: dict[str, DiagnosisResult], answers: dict) -> dict:
             "param_rel_errors": _param_errors(res, a),
             "heldout_reduction": _reduction(val.rms_before, val.rms_after) if val else None,
             "heldout_reduction_baseline": _reduction(val.rms_before, val.rms_calibrated) if val else None,
-            "wall_time_s": res.wall_time_s,
+            "wall_time_s": res.wall_time_s, "variant": a.get("variant", "bench"),
         })
+    out = _summary(rows)
+    out["per_variant"] = {v: {k: x for k, x in _summary([r for r in rows if r["variant"] == v]).items() if k != "rows"}
+                          for v in sorted({r["variant"] for r in rows})}
+    return out
+
+
+def _summary(rows: list[dict]) -> dict:
+    """The benchmark's measures over some of its rows."""
 
     def share(sel):
         return (sum(r["correct"] for r in sel) / len(sel)) if sel else None
@@ -137,10 +145,32 @@ def score(results: dict[str, DiagnosisResult], answers: dict) -> dict:
     }
 
 
-def table(scored: dict) -> str:
-    def pct(x):
-        return "n/a" if x is None else f"{100 * x:.0f}%"
+def pct(x):
+    return "n/a" if x is None else f"{100 * x:.0f}%"
 
+
+def variant_table(scored: dict) -> str:
+    """The measures per rig variant beside the pooled ones."""
+    per = scored.get("per_variant", {})
+    cols = list(per) + ["pooled"]
+    data = dict(per, pooled=scored)
+    rows = [("top-1, singles above 3 sigma", "top1_single_visible", "n_single_visible"),
+            ("false positives, no effect", "false_positive_rate_none", "n_none"),
+            ("`unexplained`, out of library", "unexplained_rate_out_of_library", "n_out_of_library"),
+            ("pairs named in full", "pairs_correct", "n_pairs")]
+    lines = ["| measure | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    for label, key, n in rows:
+        lines.append(f"| {label} | " + " | ".join(f"{pct(data[c][key])} (n={data[c][n]})" for c in cols) + " |")
+    med = [data[c]["median_heldout_rms_reduction"] for c in cols]
+    lines.append("| median held-out RMS reduction | " + " | ".join(pct(m) for m in med) + " |")
+    base = [data[c]["median_heldout_rms_reduction_baseline"] for c in cols]
+    lines.append("| ... calibration-only baseline | " + " | ".join(pct(m) for m in base) + " |")
+    walls = [data[c]["median_wall_s"] for c in cols]
+    lines.append("| median wall time per case | " + " | ".join("n/a" if w is None else f"{w:.1f} s" for w in walls) + " |")
+    return "\n".join(lines)
+
+
+def table(scored: dict) -> str:
     e = scored["median_param_rel_error"]
     err = "n/a" if e is None else f"{e:.2f}"
     lines = ["| measure | diagnosis | calibration-only baseline |", "|---|---|---|",
@@ -162,4 +192,6 @@ def table(scored: dict) -> str:
             c = levels.get(lv)
             cells.append("-" if c is None else f"{'ok' if c['correct'] else c['verdict']} ({c['signature_sigma']:.0f} sigma)")
         lines.append(f"| {eff} | " + " | ".join(cells) + " |")
+    if scored.get("per_variant"):
+        lines += ["", variant_table(scored)]
     return "\n".join(lines)

@@ -31,8 +31,9 @@ class Nuisance:
 
 
 def nuisance_for(layout) -> Nuisance:
-    """Load, every clutch capacity, every member's inertia and the output bearing's damping, each
-    with the standard deviation of its tolerance band (uniform: tolerance / sqrt 3)."""
+    """Load, every clutch capacity, every member's inertia, every planet set's planets (mass and
+    inertia scaled together) and every bearing's damping, each with the standard deviation of its
+    tolerance band (uniform: tolerance / sqrt 3)."""
     k = 1 / math.sqrt(3)
     names, groups, sig = ["load"], [()], [NUISANCE_TOLERANCE["load"] * k]
     for c in layout.clutches:
@@ -43,11 +44,15 @@ def nuisance_for(layout) -> Nuisance:
         names.append(f"inertia:{m.name}")
         groups.append(tuple(g.inertia for g in m.gears))
         sig.append(NUISANCE_TOLERANCE["inertia"] * k)
-    out = next(m for m in layout.members if m.name == layout.output)
-    if out.damping:
-        names.append(f"damping:{out.name}")
-        groups.append((out.damping,))
-        sig.append(NUISANCE_TOLERANCE["damping"] * k)
+    for s in layout.pgs:       # the planets: their mass (orbital inertia on the carrier) and spin inertia
+        names.append(f"planets:{s.name}")
+        groups.append((s.m_p, s.I_p))
+        sig.append(NUISANCE_TOLERANCE["planet_mass"] * k)
+    for m in layout.members:   # every bearing's damping: each is toleranced alike
+        if m.damping:
+            names.append(f"damping:{m.name}")
+            groups.append((m.damping,))
+            sig.append(NUISANCE_TOLERANCE["damping"] * k)
     return Nuisance(tuple(names), tuple(groups), tuple(sig))
 
 

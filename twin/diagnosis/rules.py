@@ -16,7 +16,7 @@ REFINE_TOP = 2               # candidates refitted jointly with the calibration
 PAIR_TOP = 3                 # the best singles that are tried in pairs
 
 # The rig's parameters known only to a tolerance (1 sigma, relative): the calibration refits them.
-NUISANCE_TOLERANCE = {"load": 0.01, "capacity": 0.10, "inertia": 0.03, "damping": 0.30}
+NUISANCE_TOLERANCE = {"load": 0.01, "capacity": 0.10, "inertia": 0.03, "planet_mass": 0.05, "damping": 0.30}
 NUISANCE_BOUND = 0.5         # the calibration moves a parameter by at most +-50%
 PLAUSIBLE_SIGMAS = 3.0       # a calibrated value further than this many tolerance sigmas from nominal,
                              # or at its bound, is reported as a finding

@@ -21,11 +21,12 @@ from twin.effects import (
     shaft_compliance,
     velocity_jump,
 )
-from twin.errors import TwinInputError
+from twin.errors import TwinInputError, TwinRunError
 from twin.io.outputs import atomic_file, check_output_dir, check_output_file, json_default, staged_dir, write_text
 from twin.io.recording import Recording, RecordingMeta, write_recording
 from twin.io.scenario import Scenario
 from twin.progress import progress_of
+from twin.rig import zoo
 from twin.rig.testbench import SensorChain, Tolerances, record_case
 from twin.sim.spec import Ripple
 from twin.sim.workers import map_tasks, worker_pool
@@ -48,13 +49,31 @@ BANK_PAIRS = [
 ]
 
 
-BANK_NONE = 8
+# No-effect cases: spread over the rigs, as many on each; at least 30 so that a false-positive rate
+# of 2% can be told from one of 10%.
+BANK_NONE = 32
+# The rigs the bank is drawn from: the twin's own test bench and the zoo's variants, which differ
+# from the twin in form (twin.rig.zoo). Each case goes to the next rig, in turn, that can represent
+# its effects; the out-of-library ripples only the bench can apply.
+BENCH = "bench"
+RIGS = (BENCH, "stepped", "reduced_ode", "daq")
 BANK_OUT_OF_LIBRARY = [Ripple("sun", 0.1, 2.0), Ripple("carrier", 0.3, 6.0), Ripple("sun", 0.03, 1.0)]
 VALIDATION_CONDITIONS = ({"load_torque_Nm": 1.6}, {"set_speed_rpm": 220.0})
 
 
-def bank_plan(layout) -> list[dict]:
-    """The cases of the bank, in a fixed order (the ids given to them are opaque)."""
+def bank_plan(layout, rigs: tuple[str, ...] = RIGS) -> list[dict]:
+    """The cases of the bank, in a fixed order (the ids given to them are opaque), each with its rig."""
+    plan = _plan(layout)
+    turn = 0
+    for item in plan:
+        able = [r for r in rigs if r == BENCH and BENCH in rigs or
+                (r != BENCH and not item.get("ripples") and zoo.get(r).supports(item["effects"]))]
+        item["rig"] = able[turn % len(able)] if able else BENCH
+        turn += 1
+    return plan
+
+
+def _plan(layout) -> list[dict]:
     plan = []
     for eid, effect in EFFECTS.items():
         for level, case in zip(LEVELS, effect.bank_levels):
@@ -80,10 +99,20 @@ def _bank_case(args):
     effects = [check_instance(EffectInstance(e["id"], e["values"], e["options"]), scenario.layout, "bank", e["id"])
                for e in item["effects"]]
     ripples = [Ripple(**r) for r in item.get("ripples", ())]
-    rec, answer, rig = record_case(scenario, effects, seed=seed, ripples=ripples)
     cond = VALIDATION_CONDITIONS[index % len(VALIDATION_CONDITIONS)]
-    val, val_answer, _ = record_case(scenario, effects, seed=seed + 1, ripples=ripples, rig=rig, conditions=cond)
-    answer.update(kind=item["kind"], level=item["level"], validation_conditions=cond,
+    rig_name = item.get("rig", BENCH)
+    if rig_name == BENCH:
+        rec, answer, rig = record_case(scenario, effects, seed=seed, ripples=ripples)
+        val, val_answer, _ = record_case(scenario, effects, seed=seed + 1, ripples=ripples, rig=rig, conditions=cond)
+    else:   # the same seed is the same rig; the other conditions give new noise
+        try:
+            rec, answer = zoo.record(rig_name, scenario, effects, seed=seed)
+            val, val_answer = zoo.record(rig_name, scenario, effects, seed=seed, conditions=cond)
+        except TwinRunError as exc:   # the rig tripped (its own speed loop went unstable): the bench records it
+            rec_plain, val_plain, answer = _bank_case((scenario_path, index, dict(item, rig=BENCH), seed))
+            answer["rig_tripped"] = {"rig": rig_name, "fault": str(exc)}
+            return rec_plain, val_plain, answer
+    answer.update(kind=item["kind"], level=item["level"], validation_conditions=cond, variant=rig_name,
                   validation_signature_sigma=val_answer["signature_sigma"])
     return _plain(rec), _plain(val), answer
 
@@ -109,13 +138,13 @@ def check_bank_outputs(scenario: Scenario, out_dir, answers_file, *, force: bool
 
 
 def make_bank(scenario: Scenario, out_dir: Path, answers_file: Path, *, seed: int = 2018, jobs: int = 1,
-              limit: int | None = None, force: bool = False, progress=None) -> dict:
+              limit: int | None = None, force: bool = False, progress=None, rigs: tuple[str, ...] = RIGS) -> dict:
     """Generate the bank: ``out_dir/cases/<id>/{recording.csv, validation.csv, scenario.toml}``
     and the answer key in ``answers_file`` (kept apart: nothing under out_dir names an effect).
     Both are checked first (``force``: replace them) and written whole at the end; ``progress``
     (:mod:`twin.progress`) counts the cases."""
     check_bank_outputs(scenario, out_dir, answers_file, force=force)
-    plan = bank_plan(scenario.layout)
+    plan = bank_plan(scenario.layout, rigs)
     rng = np.random.default_rng(seed)
     order = rng.permutation(len(plan))          # opaque ids: case numbers carry no hint
     plan = [plan[i] for i in order][:limit]
