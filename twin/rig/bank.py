@@ -106,8 +106,8 @@ def _bank_case(args):
         val, val_answer, _ = record_case(scenario, effects, seed=seed + 1, ripples=ripples, rig=rig, conditions=cond)
     else:   # the same seed is the same rig; the other conditions give new noise
         try:
-            rec, answer = zoo.record(rig_name, scenario, effects, seed=seed)
-            val, val_answer = zoo.record(rig_name, scenario, effects, seed=seed, conditions=cond)
+            rec, answer = zoo.record(rig_name, scenario, effects, seed=seed, signature=True)
+            val, val_answer = zoo.record(rig_name, scenario, effects, seed=seed, conditions=cond, signature=True)
         except TwinRunError as exc:   # the rig tripped (its own speed loop went unstable): the bench records it
             rec_plain, val_plain, answer = _bank_case((scenario_path, index, dict(item, rig=BENCH), seed))
             answer["rig_tripped"] = {"rig": rig_name, "fault": str(exc)}
