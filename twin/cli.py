@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import re
 import sys
 import time
 
+from twin.commands.args import JOBS, SEED, finite_float, positive_float, rig_list, whole
 from twin.errors import EXIT_INPUT, EXIT_RUN, TwinInputError, TwinRunError, near_miss
 from twin.progress import NULL, Bars, Progress
 
@@ -50,8 +50,8 @@ bars go to stderr when it is a terminal (--progress / --no-progress to choose).
 
 
 def cmd_run(args, progress: Progress) -> int:
-    from twin.io.scenario import load_scenario
     from twin.commands.run_folder import run_to_folder
+    from twin.io.scenario import load_scenario
 
     done = run_to_folder(load_scenario(args.scenario), args.out, force=args.force, progress=progress)
     print(f"wrote {args.out}/traces.csv, summary.json and {len(done.files) - 2} plots ({done.shifts} shift(s), "
@@ -60,16 +60,16 @@ def cmd_run(args, progress: Progress) -> int:
 
 
 def cmd_jump(args, progress: Progress) -> int:
-    from twin.io.scenario import load_scenario
     from twin.commands import text
+    from twin.io.scenario import load_scenario
 
     print(text.jump_text(load_scenario(args.scenario), progress=progress))
     return 0
 
 
 def cmd_params(args, progress: Progress) -> int:
-    from twin.io.scenario import load_scenario
     from twin.commands import text
+    from twin.io.scenario import load_scenario
 
     print(text.params_text(load_scenario(args.scenario), as_json=args.json))
     return 0
@@ -92,8 +92,8 @@ def cmd_model(args, progress: Progress) -> int:
 
 
 def cmd_controller(args, progress: Progress) -> int:
-    from twin.io.scenario import load_scenario
     from twin.commands import text
+    from twin.io.scenario import load_scenario
 
     rows = text.controller_rows(load_scenario(args.scenario), args.table3_kd, args.filters)
     print(json.dumps(rows, indent=2) if args.json else text.controller_text(rows))
@@ -145,8 +145,8 @@ def cmd_testbench(args, progress: Progress) -> int:
 
 
 def cmd_paper(args, progress: Progress) -> int:
-    from twin.io.scenario import load_scenario
     from twin.commands import text
+    from twin.io.scenario import load_scenario
 
     print(text.paper_text(load_scenario(args.scenario), as_json=args.json))
     return 0
@@ -201,46 +201,6 @@ def cmd_list(args, progress: Progress) -> int:
 
 
 # ----- arguments ------------------------------------------------------------------------------
-
-
-def _short(text: str) -> str:
-    return repr(text) if len(text) <= 40 else f"a value of {len(text)} characters"
-
-
-def finite_float(text: str) -> float:
-    """A finite number (not inf, not nan)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {_short(text)}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {_short(text)}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    value = finite_float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {_short(text)}")
-    return value
-
-
-def whole(lo: int, hi: int, what: str = "a whole number"):
-    """An integer in [lo, hi] (its text is checked for length first: int() of 5000 digits fails)."""
-    def parse(text: str) -> int:
-        t = text.strip()
-        if len(t) > len(str(hi)) + 1 or not t.lstrip("+-").isdigit():
-            raise argparse.ArgumentTypeError(f"expected {what} from {lo} to {hi}, got {_short(text)}")
-        value = int(t)
-        if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f"expected {what} from {lo} to {hi}, got {value}")
-        return value
-    parse.__name__ = what
-    return parse
-
-
-JOBS = whole(1, 256, "a number of processes")
-SEED = whole(0, 2**63 - 1, "a seed")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -450,18 +410,6 @@ def _progress_for(args) -> Progress:
         return NULL
     # a run is often over in a second: no bar for it; the other commands count long steps
     return Bars(sys.stderr, delay_s=PROGRESS_DELAY_S if getattr(args, "command", None) == "run" else 0.0)
-
-
-def rig_list(text: str) -> list[str]:
-    """--rigs: comma-separated rig names (argparse type: a bad one is a one-line error)."""
-    known = ("bench", "stepped", "reduced_ode", "daq")
-    names = [t.strip() for t in text.split(",") if t.strip()]
-    for n in names:
-        if n not in known:
-            raise argparse.ArgumentTypeError(f"unknown rig '{n}'; expected some of {', '.join(known)}")
-    if not names:
-        raise argparse.ArgumentTypeError(f"expected some of {', '.join(known)}")
-    return names
 
 
 def main(argv=None) -> int:

@@ -34,10 +34,10 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from twin.commands.run_folder import run_to_folder
 from twin.diagnosis.verdict import diagnose
 from twin.io.scenario import load_scenario
 from twin.progress import progress_of
-from twin.commands.run_folder import run_to_folder
 from twin.rig.bank import make_bank
 from twin.sim.faults import quiet_mujoco
 from twin.sim.run import compile_model, run

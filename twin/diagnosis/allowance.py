@@ -31,8 +31,8 @@ import numpy as np
 
 from twin.diagnosis.search import Diagnosis
 from twin.diagnosis.stats import engagement_windows
-from twin.io.outputs import write_text
 from twin.diagnosis.verdict import diagnose
+from twin.io.outputs import write_text
 from twin.io.recording import write_recording
 from twin.io.scenario import load_scenario
 from twin.rig import zoo

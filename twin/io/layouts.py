@@ -9,7 +9,6 @@ from twin.errors import TwinInputError, near_miss
 from twin.io.config import read_toml, require
 from twin.io.outputs import write_text
 from twin.model.controller import Controller
-from twin.model.mjcf import build_xml
 from twin.model.layout import (
     CLUTCH_KINDS,
     Clutch,
@@ -20,6 +19,7 @@ from twin.model.layout import (
     PlanetarySet,
     check_params,
 )
+from twin.model.mjcf import build_xml
 
 MODELS_DIR = Path(__file__).resolve().parent.parent.parent / "models"
 

@@ -22,7 +22,14 @@ from twin.effects import (
     velocity_jump,
 )
 from twin.errors import TwinInputError, TwinRunError
-from twin.io.outputs import atomic_file, check_output_dir, check_output_file, json_default, staged_dir, write_text
+from twin.io.outputs import (
+    atomic_file,
+    check_output_dir,
+    check_output_file,
+    json_default,
+    staged_dir,
+    write_text,
+)
 from twin.io.recording import Recording, RecordingMeta, write_recording
 from twin.io.scenario import Scenario
 from twin.progress import progress_of
@@ -55,8 +62,8 @@ BANK_NONE = 32
 # The rigs the bank is drawn from: the twin's own test bench and the zoo's variants, which differ
 # from the twin in form (twin.rig.zoo). Each case goes to the next rig, in turn, that can represent
 # its effects; the out-of-library ripples only the bench can apply.
-BENCH = "bench"
-RIGS = (BENCH, "stepped", "reduced_ode", "daq")
+BENCH = zoo.BENCH
+RIGS = (BENCH, *zoo.VARIANTS)
 BANK_OUT_OF_LIBRARY = [Ripple("sun", 0.1, 2.0), Ripple("carrier", 0.3, 6.0), Ripple("sun", 0.03, 1.0)]
 VALIDATION_CONDITIONS = ({"load_torque_Nm": 1.6}, {"set_speed_rpm": 220.0})
 

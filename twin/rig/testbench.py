@@ -31,7 +31,13 @@ from twin.effects import (
     measure,
 )
 from twin.errors import TwinInputError
-from twin.io.outputs import atomic_file, check_output_dir, check_output_file, json_default, staged_dir
+from twin.io.outputs import (
+    atomic_file,
+    check_output_dir,
+    check_output_file,
+    json_default,
+    staged_dir,
+)
 from twin.io.recording import Recording, RecordingMeta, write_recording
 from twin.io.scenario import Scenario
 from twin.model.mjcf import Numerics

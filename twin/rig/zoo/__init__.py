@@ -28,6 +28,8 @@ from typing import Mapping, Sequence
 
 from twin.errors import TwinInputError, near_miss
 
+BENCH = "bench"   # the twin's own test bench (twin.rig.testbench), named beside the variants
+
 
 @dataclass(frozen=True, kw_only=True)
 class Variant:
