@@ -10,7 +10,6 @@ from hand_results import CHANNELS, candidate, fitted, result
 
 from twin.diagnosis.report import report_markdown, times, value_pm
 from twin.diagnosis.result import DiagnosisResult, ValidationResult, VerdictKind
-from twin.diagnosis.rules import MODEL_FORM_CHI2
 
 # the keys diagnosis.json has always had (docs/diagnosis.md, "What it reports")
 LEGACY_KEYS = {"scenario", "recording", "drive", "noise_sigma", "autocorrelation_time_samples", "effective_samples",
@@ -132,6 +131,6 @@ def test_report_says_why_a_better_scoring_pair_was_not_chosen():
     assert "`shaft_compliance[output]+inertia_error[carrier]` scores higher" in md
     assert "its second effect adds 50 BIC units, less than the 100 required" in md
     assert ("**Caveat:** the fit is not down to the noise (no window exceeds the noise; whitened reduced chi-square "
-            f"2.50, above the {MODEL_FORM_CHI2:g} that rigs of other form leave with no effect)") in md
+            "2.50), though no stretch of its residual stands out") in md
     # 90000 -> 45000 of an excess of 72000 over the 18000 samples
     assert "explains 62% of the mismatch" in md

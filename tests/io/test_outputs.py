@@ -13,7 +13,13 @@ import pytest
 
 from twin.errors import TwinInputError
 from twin.io import outputs
-from twin.io.outputs import atomic_file, check_output_dir, check_output_file, staged_dir, write_json
+from twin.io.outputs import (
+    atomic_file,
+    check_output_dir,
+    check_output_file,
+    staged_dir,
+    write_json,
+)
 from twin.io.recording import Recording, RecordingMeta, read_recording, write_recording
 
 TWIN = Path(outputs.__file__).resolve().parent.parent

@@ -8,7 +8,6 @@ Three numbers come out, each with the rule that turns the measurements into it:
   recordings (so the inflation covers every training rig, not their average);
 * ``MODEL_FORM_WINDOW_SIGMA``: with that allowance in place, the largest peak of the chosen
   model's whitened, smoothed residual over the training recordings;
-* ``MODEL_FORM_CHI2``: likewise, the largest whitened reduced chi-square;
 * ``MODEL_FORM_EVIDENCE``: likewise, the largest evidence (BIC units over the calibrated twin) that
   any effect of the library gains on a recording with no effect: what a difference of form alone
   buys. An effect must gain more than that to be named.
@@ -103,7 +102,6 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
             "excess_variance": excess,
             "EVENT_ALLOWANCE_SIGMA": allowance,
             "MODEL_FORM_WINDOW_SIGMA": max(r["whitened_peak_sigma"] for r in trained),
-            "MODEL_FORM_CHI2": max(r["whitened_reduced_chi2"] for r in trained),
             "MODEL_FORM_EVIDENCE": max(r["best_evidence"] for r in trained),
             "rows": rows}
 

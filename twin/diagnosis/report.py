@@ -17,7 +17,6 @@ from twin.diagnosis.result import (
 )
 from twin.diagnosis.rules import (
     EVIDENCE_MIN,
-    MODEL_FORM_CHI2,
     PAIR_RELATIVE,
     TIE_MARGIN,
 )
@@ -181,9 +180,8 @@ def _verdict(result: DiagnosisResult) -> list[str]:
     if result.remaining_mismatch:
         lines += ["", f"**Caveat:** the fit leaves structured residual: {result.unexplained}."]
     elif result.unexplained:
-        lines += ["", f"**Caveat:** the fit is not down to the noise ({result.unexplained}, above the "
-                      f"{MODEL_FORM_CHI2:g} that rigs of other form leave with no effect), though no stretch of its "
-                      f"residual stands out."]
+        lines += ["", f"**Caveat:** the fit is not down to the noise ({result.unexplained}), though no stretch "
+                      f"of its residual stands out."]
     return lines
 
 

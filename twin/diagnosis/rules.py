@@ -30,16 +30,15 @@ PLAUSIBLE_SIGMAS = 3.0       # a calibrated value further than this many toleran
 # --seeds 3` (bench_base; docs/diagnosis.md gives the table): the largest over the training rigs.
 EVENT_LEAD_S = 0.002
 EVENT_TAIL_S = 0.08
-EVENT_ALLOWANCE_SIGMA: dict[str, float] = {"input_speed_rpm": 15.7, "output_speed_rpm": 2.95,
-                                           "input_torque_Nm": 22.8}
+EVENT_ALLOWANCE_SIGMA: dict[str, float] = {"input_speed_rpm": 20.5, "output_speed_rpm": 4.05,
+                                           "input_torque_Nm": 32.4}
 # What the best model may leave and still be the explanation, measured on the same recordings: the
-# peak of its whitened, smoothed residual, and its whitened reduced chi-square. Below the
-# significance level of white noise neither counts.
-MODEL_FORM_WINDOW_SIGMA = 8.93
-MODEL_FORM_CHI2 = 1.034
+# peak of its whitened, smoothed residual. Below the significance level of white noise it does not
+# count either.
+MODEL_FORM_WINDOW_SIGMA = 8.95
 # The evidence an effect of the library gains on a recording with no effect, from a difference of
 # form alone (same measurement): a named effect must gain more than this, and more than EVIDENCE_MIN.
-MODEL_FORM_EVIDENCE = 0.0
+MODEL_FORM_EVIDENCE = 1151.0
 
 # A window of the whitened residual is significant where white noise would reach it anywhere in the
 # recording with this probability or less (the family-wise error of the "unexplained" rule).

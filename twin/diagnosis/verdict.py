@@ -51,7 +51,6 @@ from twin.diagnosis.rules import (
     EVENT_ALLOWANCE_SIGMA,
     EVIDENCE_MIN,
     LOCATE_WINDOW_S,
-    MODEL_FORM_CHI2,
     MODEL_FORM_EVIDENCE,
     MODEL_FORM_WINDOW_SIGMA,
     NUISANCE_BOUND,
@@ -219,7 +218,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                                           for i in range(len(exp.channels))])) * math.sqrt(w)
         verdict = chosen.label
         unexplained_note = None
-        if remaining or reduced_chi2 > MODEL_FORM_CHI2:
+        if remaining:
             unexplained_note = (_describe_residual(remaining) + f" (whitened; significant above {level:.1f} sigma)"
                                 f"; whitened reduced chi-square {reduced_chi2:.2f}")
             if chosen is cal or remaining:
