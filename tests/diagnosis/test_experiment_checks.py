@@ -81,3 +81,20 @@ def test_semicolon_separated_file_says_so(tmp_path, scenario):
     with pytest.raises(TwinInputError) as info:
         experiment(scenario, path)
     assert "semicolons" in str(info.value)
+
+
+def test_a_faulting_nominal_twin_is_a_fault_not_a_verdict(tmp_path, scenario, monkeypatch):
+    # the nominal twin's run faults: the diagnosis ends with that fault (exit 3 at the command
+    # line), never with a verdict scored against a faulted run
+    from twin.diagnosis import search
+    from twin.diagnosis.verdict import diagnose
+    from twin.errors import TwinRunError
+
+    def faulting_run(spec, *a, **k):
+        raise TwinRunError("MuJoCo warning mjWARN_BADQACC in sun at t = 0.001000 s; the run was stopped")
+
+    monkeypatch.setattr(search, "run", faulting_run)
+    monkeypatch.setattr(search.Evaluator, "many", lambda self, tasks: [None] * len(tasks))
+    with pytest.raises(TwinRunError) as info:
+        diagnose(scenario, _recording(tmp_path), jobs=1)
+    assert "mjWARN_BADQACC" in str(info.value)

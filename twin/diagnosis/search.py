@@ -308,6 +308,9 @@ class Diagnosis:
                     inst = check_instance(EffectInstance(eid, vals, opts), self.layout, "diagnosis", eid)
                     jobs.append((eid, opts, vals, inst, taken))
         sims = self.ev.many(self._tasks([[j[3]] for j in jobs], [self._x_for_sim(j[4]) for j in jobs]))
+        if jobs and all(sim is None for sim in sims):
+            raise TwinRunError(f"every one of the {len(jobs)} candidate runs of the diagnosis faulted (MuJoCo warning or "
+                               "non-finite state); no verdict can be scored")
         out = []
         for (eid, opts, vals, _, taken), sim in zip(jobs, sims):
             r, prior, _ = self._project(residuals(self.exp, sim, self.sigma_t), taken)
