@@ -247,7 +247,15 @@ SHIFTS = [1.0, 2.0]     # the mismatch follows the second shift only
 
 
 def _spans(ax):
-    return sorted((p.get_x(), p.get_x() + p.get_width()) for p in ax.patches if p.get_gid() == "mismatch")
+    return sorted(_span(p) for p in ax.patches if p.get_gid() == "mismatch")
+
+
+def _span(patch) -> tuple[float, float]:
+    """An axvspan's (start, end) in data: a Rectangle from matplotlib 3.9 on, a Polygon before."""
+    if hasattr(patch, "get_width"):
+        return patch.get_x(), patch.get_x() + patch.get_width()
+    xs = patch.get_xy()[:, 0]
+    return float(xs.min()), float(xs.max())
 
 
 @pytest.mark.parametrize("which", ["overlay", "residuals"])
