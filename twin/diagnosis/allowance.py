@@ -87,14 +87,14 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
         for group, paths in (("train", train_paths), ("held-out", held_paths)):
             for v, ps in paths.items():
                 for p in ps:
-                    result, _ = diagnose(scenario, p, jobs=jobs, allowance=allowance)
+                    result, _ = diagnose(scenario, p, jobs=jobs, allowance=allowance, fit_sensors=True)
                     lvl = result.residual_level
                     best = max((c for c in result.candidates if c.effects), key=lambda c: c.score, default=None)
                     rows.append({"group": group, "variant": v, "recording": p.name, "verdict": result.verdict.label,
                                  "best_effect": best.label if best else None,
                                  "best_evidence": best.score if best else 0.0,
                                  "whitened_peak_sigma": lvl["whitened_peak_sigma"],
-                                 "whitened_reduced_chi2": lvl["whitened_reduced_chi2"],
+                                 "reduced_chi2": lvl["reduced_chi2"],
                                  "significance_sigma": lvl["significance_sigma"],
                                  "wall_time_s": result.wall_time_s})
     trained = [r for r in rows if r["group"] == "train"]

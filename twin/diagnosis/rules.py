@@ -8,9 +8,11 @@ MERGE_GAP_S = 0.05           # flagged stretches closer than this are one window
 EVIDENCE_MIN = 10.0          # BIC units: "very strong" evidence (Kass & Raftery) to add physics
 PAIR_RELATIVE = 0.10         # a second effect must add this share of the first one's evidence too
 TIE_MARGIN = 2.0             # BIC units: candidates closer than this cannot be told apart
-UNEXPLAINED_MIN_S = 0.03     # a significant window of the best model's residual this long or longer
-                             # stays unexplained (shorter ones are the diagnosis timestep's
-                             # discretization of the clutch events)
+UNEXPLAINED_SIGMA = 8.0      # a window of the best model's residual above this ...
+UNEXPLAINED_MIN_S = 0.03     # ... lasting at least this long stays unexplained (shorter ones are the
+                             # diagnosis timestep's discretization of the clutch events)
+UNEXPLAINED_FRACTION = 0.15  # ... and keeping more than this share of the nominal twin's peak there
+UNEXPLAINED_CHI2 = 2.0       # ... as does a reduced chi-square above this
 CALIBRATION_GN_STEPS = 4     # extra re-simulated Gauss-Newton steps of the calibration
 REFINE_TOP = 2               # candidates refitted jointly with the calibration
 PAIR_TOP = 3                 # the best singles that are tried in pairs
@@ -30,7 +32,7 @@ PLAUSIBLE_SIGMAS = 3.0       # a calibrated value further than this many toleran
 # --seeds 3` (bench_base; docs/diagnosis.md gives the table): the largest over the training rigs.
 EVENT_LEAD_S = 0.002
 EVENT_TAIL_S = 0.08
-EVENT_ALLOWANCE_SIGMA: dict[str, float] = {"input_speed_rpm": 20.5, "output_speed_rpm": 4.05,
+MEASURED_EVENT_ALLOWANCE_SIGMA: dict[str, float] = {"input_speed_rpm": 20.5, "output_speed_rpm": 4.05,
                                            "input_torque_Nm": 32.4}
 # What the best model may leave and still be the explanation, measured on the same recordings: the
 # peak of its whitened, smoothed residual. Below the significance level of white noise it does not
@@ -39,6 +41,8 @@ MODEL_FORM_WINDOW_SIGMA = 8.95
 # The evidence an effect of the library gains on a recording with no effect, from a difference of
 # form alone (same measurement): a named effect must gain more than this, and more than EVIDENCE_MIN.
 MODEL_FORM_EVIDENCE = 1151.0
+
+BATCH_SIZES = (10, 20, 50, 100, 200)   # samples; 10 ms to 0.2 s at 1 kHz
 
 # A window of the whitened residual is significant where white noise would reach it anywhere in the
 # recording with this probability or less (the family-wise error of the "unexplained" rule).

@@ -20,10 +20,11 @@ from twin.diagnosis.params import (
 from twin.diagnosis.rules import CALIBRATION_GN_STEPS, NUISANCE_BOUND
 from twin.diagnosis.stats import (
     Stats,
+    channel_tau,
+    effective_bic,
     noise_models,
     noise_sigma,
     residuals,
-    whitened_bic,
 )
 from twin.effects import EFFECTS, EffectInstance, check_instance, variants
 from twin.errors import TwinRunError
@@ -35,7 +36,7 @@ class Diagnosis:
     """One diagnosis: holds the experiment, the noise and the fits."""
 
     def __init__(self, scenario: Scenario, recording_path, *, jobs: int = 2, max_nfev: int = 4,
-                 drive: str = "controller"):
+                 drive: str = "controller", fit_sensors: bool = False):
         self.scenario = scenario
         self.layout = scenario.layout
         self.exp = experiment(scenario, recording_path, drive)
@@ -49,6 +50,7 @@ class Diagnosis:
         self.x_cal: np.ndarray | None = None
         # the measurement chain: priors from the recording, values refitted at every model's final
         # evaluation and held in between (screening, Jacobians)
+        self.fit_sensors = fit_sensors   # estimate each model's sensors (twin.diagnosis.measurement)
         self.sensor_prior = self.exp.sensor_priors()
         self.sensor = self.exp.sensor_means()
         # per-sample noise sigma: the data's own, inflated at the engagements (set_event_allowance)
@@ -64,9 +66,10 @@ class Diagnosis:
                 for effs, x in zip(effects_list, x_list)]
 
     def set_noise(self, r: np.ndarray) -> None:
-        """The coloured-noise model (each channel's AR) from a residual, and its autocorrelation times."""
+        """The noise structure from a residual: each channel's integrated autocorrelation time by
+        batch means (what the evidence is deflated by), and its AR model (reported)."""
         self.noise = noise_models(self.exp, r)
-        self.tau = {c: m.integrated_time() for c, m in self.noise.items()}
+        self.tau = channel_tau(self.exp, r)
 
     def set_event_allowance(self, windows: list[tuple[float, float]], amplitude: dict) -> None:
         """Inflate each channel's noise sigma to sigma sqrt(1 + A^2) inside the engagement windows
@@ -82,7 +85,7 @@ class Diagnosis:
     def sensed(self, sim: dict | None) -> tuple[np.ndarray, np.ndarray, dict | None]:
         """Every channel's sensor refitted to a simulation's own channels: (normalized residual,
         sensor prior residual, channel -> SensorFit); a faulted run keeps the held sensors."""
-        if sim is None or FINE not in sim:
+        if sim is None or FINE not in sim or not self.fit_sensors:
             return residuals(self.exp, sim, self.sigma_t), np.zeros(0), None
         t_fine, ys = sim[FINE]
         rec = self.exp.recording
@@ -109,7 +112,7 @@ class Diagnosis:
 
     def _stats(self, fit: Fit) -> Stats:
         k = len(fit.free) + len(fit.x_nuis) + len(fit.sensor_prior)
-        return whitened_bic(self.exp, fit.residual, np.concatenate([fit.prior, fit.sensor_prior]), k, self.noise)
+        return effective_bic(self.exp, fit.residual, np.concatenate([fit.prior, fit.sensor_prior]), k, self.tau)
 
     # -- stages --
     def nominal(self) -> Fit:
@@ -121,7 +124,8 @@ class Diagnosis:
             run(self.exp.spec)   # raises the fault with its message
             raise TwinRunError("the nominal twin's run faulted")
         r, sp, fits = self.sensed(sim)
-        self.sensor = {c: f.params() for c, f in fits.items()}
+        if fits is not None:
+            self.sensor = {c: f.params() for c, f in fits.items()}
         fit = Fit("none", [], [], x0, r, np.zeros(0), {}, sensor=fits, sensor_prior=sp)
         fit.sim = self.observed(fits, sim)
         fit.locks = sim[LOCKS]

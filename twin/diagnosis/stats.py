@@ -12,6 +12,7 @@ from scipy.stats import norm
 from twin.diagnosis.experiment import Experiment
 from twin.diagnosis.noise import ArNoise, fit_ar, whitened_chi2
 from twin.diagnosis.rules import (
+    BATCH_SIZES,
     EVENT_LEAD_S,
     EVENT_TAIL_S,
     LOCATE_SIGMA,
@@ -42,6 +43,44 @@ class Stats:
     n_eff: float
     k: int
     bic_eff: float
+
+
+def autocorrelation_time(r: np.ndarray) -> float:
+    """Integrated autocorrelation time by batch means: B var(mean of B samples) / var(r), the
+    largest over batch sizes of 10 to 200 samples (at least 1).
+
+    Batch means see the slow structure of a misfit, and are not fooled by the negative lag-one
+    correlation of an encoder speed (the difference of two quantized angles), which stops a
+    summed autocorrelation at its first lag."""
+    r = np.asarray(r, dtype=float)
+    var = float(np.var(r))
+    if var <= 0:
+        return 1.0
+    tau = 1.0
+    for b in BATCH_SIZES:
+        m = len(r) // b
+        if m < 10:
+            break
+        means = r[:m * b].reshape(m, b).mean(axis=1)
+        tau = max(tau, b * float(np.var(means)) / var)
+    return tau
+
+
+def effective_bic(exp: Experiment, r: np.ndarray, prior: np.ndarray, k: int, tau: dict) -> Stats:
+    n = len(exp.recording.time_s)
+    chi2_eff = 0.0
+    n_eff = 0.0
+    for i, c in enumerate(exp.channels):
+        rc = r[i * n:(i + 1) * n]
+        chi2_eff += float(rc @ rc) / tau[c]
+        n_eff += n / tau[c]
+    chi2_eff += float(prior @ prior)
+    return Stats(float(r @ r + prior @ prior), tau, n_eff, k, chi2_eff + k * math.log(n_eff))
+
+
+def channel_tau(exp: Experiment, r: np.ndarray) -> dict:
+    n = len(exp.recording.time_s)
+    return {c: autocorrelation_time(r[i * n:(i + 1) * n]) for i, c in enumerate(exp.channels)}
 
 
 def noise_models(exp: Experiment, r: np.ndarray) -> dict[str, ArNoise]:

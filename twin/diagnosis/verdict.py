@@ -48,18 +48,18 @@ from twin.diagnosis.result import (
     VerdictKind,
 )
 from twin.diagnosis.rules import (
-    EVENT_ALLOWANCE_SIGMA,
     EVIDENCE_MIN,
     LOCATE_WINDOW_S,
-    MODEL_FORM_EVIDENCE,
-    MODEL_FORM_WINDOW_SIGMA,
     NUISANCE_BOUND,
     PAIR_RELATIVE,
     PAIR_TOP,
     PLAUSIBLE_SIGMAS,
     REFINE_TOP,
     TIE_MARGIN,
+    UNEXPLAINED_CHI2,
+    UNEXPLAINED_FRACTION,
     UNEXPLAINED_MIN_S,
+    UNEXPLAINED_SIGMA,
 )
 from twin.diagnosis.search import Diagnosis
 from twin.diagnosis.stats import (
@@ -120,13 +120,13 @@ def _depends(eid: str) -> str:
 
 def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: int = 2,
              max_nfev: int = 4, drive: str = "controller",
-             allowance: dict | None = None, progress=None) -> tuple[DiagnosisResult, dict]:
+             allowance: dict | None = None, fit_sensors: bool = False, progress=None) -> tuple[DiagnosisResult, dict]:
     """The whole diagnosis: (its result, whose ``to_json()`` is diagnosis.json; arrays for the plots).
     ``allowance``: the event-model allowance per channel, by default the measured one
     (EVENT_ALLOWANCE_SIGMA); twin.diagnosis.allowance measures it. ``progress``
     (:mod:`twin.progress`) counts its stages and, within them, the batches of simulations."""
     t_start = time.perf_counter()
-    dg = Diagnosis(scenario, recording_path, jobs=jobs, max_nfev=max_nfev, drive=drive)
+    dg = Diagnosis(scenario, recording_path, jobs=jobs, max_nfev=max_nfev, drive=drive, fit_sensors=fit_sensors)
     stages = progress_of(progress).task("diagnosis", total=7 + (validate_path is not None), unit="stage")
     dg.ev.progress = progress_of(progress)
     try:
@@ -138,7 +138,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         # the event-model allowance: the noise inflated over each engagement by the model-form
         # residual measured there on rigs of other form (twin.diagnosis.rules)
         engagements = engagement_windows(exp, nom.locks)
-        dg.set_event_allowance(engagements, EVENT_ALLOWANCE_SIGMA if allowance is None else allowance)
+        dg.set_event_allowance(engagements, allowance or {})
         cal = dg.calibrate()
         # noise structure: the AR model of the calibrated twin's residual, refined below with the
         # best model's (the whitest plausible residual)
@@ -192,7 +192,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         best_pair = min(pairs, key=lambda f: f.stats.bic_eff) if pairs else None
 
         chosen = cal
-        evidence_min = max(EVIDENCE_MIN, MODEL_FORM_EVIDENCE)
+        evidence_min = EVIDENCE_MIN
         if best_single is not None and base_score - best_single.stats.bic_eff >= evidence_min:
             chosen = best_single
             single_gain = base_score - best_single.stats.bic_eff
@@ -204,23 +204,26 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                 drops = dg.drop_one(best_pair)
                 if all((d - best_pair.stats.chi2) * ratio >= evidence_min for d in drops):
                     chosen = best_pair
-        # what the chosen model leaves: windows of its whitened residual that white noise would reach
-        # anywhere in the recording with probability below SIGNIFICANCE_ALPHA, as long as a shift's
-        # dynamics at least, and above what rigs of other form leave with no effect
+        # what the chosen model leaves: structured residual (a window above UNEXPLAINED_SIGMA, lasting
+        # UNEXPLAINED_MIN_S, keeping more than UNEXPLAINED_FRACTION of the nominal twin's peak there),
+        # or a reduced chi-square above UNEXPLAINED_CHI2
+        nominal_peak = {}
+        for m in mismatch:
+            nominal_peak[m["channel"]] = max(nominal_peak.get(m["channel"], 0.0), m["peak_sigma"])
+        remaining = [m for m in locate(exp, chosen.residual, sigma_threshold=UNEXPLAINED_SIGMA)
+                     if m["t_end_s"] - m["t_start_s"] >= UNEXPLAINED_MIN_S
+                     and m["peak_sigma"] > UNEXPLAINED_FRACTION * nominal_peak.get(m["channel"], 0.0)]
         n = len(exp.recording.time_s)
+        reduced_chi2 = float(chosen.residual @ chosen.residual) / (n * len(exp.channels))
         white = whitened(exp, chosen.residual, dg.noise)
         w = max(1, round(LOCATE_WINDOW_S * exp.recording.meta.sample_rate_hz))
-        level = max(significance_threshold(len(exp.channels) * n / w), MODEL_FORM_WINDOW_SIGMA)
-        remaining = [m for m in locate(exp, white, sigma_threshold=level)
-                     if m["t_end_s"] - m["t_start_s"] >= UNEXPLAINED_MIN_S]
-        reduced_chi2 = float(white @ white) / max(1, int(np.count_nonzero(white)))
+        level = significance_threshold(len(exp.channels) * n / w)
         smoothed = np.abs(np.concatenate([np.convolve(white[i * n:(i + 1) * n], np.ones(w) / w, mode="same")
                                           for i in range(len(exp.channels))])) * math.sqrt(w)
         verdict = chosen.label
         unexplained_note = None
-        if remaining:
-            unexplained_note = (_describe_residual(remaining) + f" (whitened; significant above {level:.1f} sigma)"
-                                f"; whitened reduced chi-square {reduced_chi2:.2f}")
+        if remaining or reduced_chi2 > UNEXPLAINED_CHI2:
+            unexplained_note = _describe_residual(remaining) + f"; reduced chi-square {reduced_chi2:.2f}"
             if chosen is cal or remaining:
                 verdict = "unexplained"
         findings = plausibility_findings(dg, chosen)
@@ -270,7 +273,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                   "shift_times": tuple(s.t_s for s in exp.spec.shifts)}
         (chosen_sim,) = dg.ev.many(dg._tasks([chosen.effects], [chosen.x_nuis], fine=True))
         arrays["fitted"] = dg.observed(chosen.sensor, chosen_sim) if chosen_sim is not None else sim_nom
-        parts.update(residual_level={"whitened_reduced_chi2": reduced_chi2,
+        parts.update(residual_level={"reduced_chi2": reduced_chi2,
                                      "whitened_peak_sigma": float(smoothed.max()) if smoothed.size else 0.0,
                                      "significance_sigma": level, "engagements_s": [list(e) for e in engagements]},
                      sensor_chain={c: f.to_json() for c, f in (chosen.sensor or {}).items()},
