@@ -128,13 +128,11 @@ def test_no_effect_recording_gives_none(tmp_path):
 
 @pytest.mark.slow
 def test_drag_is_named_and_fitted(tmp_path):
-    # Clutch drag 0.1 N m s/rad (the bank's high level, about 30 sigma): named, its coefficient
-    # within 3 fitted standard deviations, and the held-out recording's torque RMS falls. (The mid
-    # level, 0.02, gains about 400 BIC units: less than the 1151 a difference of form alone buys on
-    # a recording with no effect, MODEL_FORM_EVIDENCE, so it is answered none.)
+    # Clutch drag 0.02 N m s/rad (the bank's mid level, 6 sigma): named, its coefficient within
+    # 3 fitted standard deviations (and 5%), and the held-out recording's torque RMS falls.
     scenario = load_scenario("bench_base")
     layout = scenario.layout
-    drag = 0.1
+    drag = 0.02
     eff = check_instance(EffectInstance("clutch_drag", {"drag_Nms_per_rad": drag}), layout, "t", "e")
     path, _ = _recording(tmp_path, scenario, [eff], seed=12)
     _, _, rig = record_case(scenario, [eff], seed=13)

@@ -122,8 +122,10 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
              max_nfev: int = 4, drive: str = "controller",
              allowance: dict | None = None, fit_sensors: bool = False, progress=None) -> tuple[DiagnosisResult, dict]:
     """The whole diagnosis: (its result, whose ``to_json()`` is diagnosis.json; arrays for the plots).
-    ``allowance``: the event-model allowance per channel, by default the measured one
-    (EVENT_ALLOWANCE_SIGMA); twin.diagnosis.allowance measures it. ``progress``
+    ``allowance``: the event-model allowance per channel (noise inflated over each
+    engagement; none by default), as twin.diagnosis.allowance measures it; ``fit_sensors``: estimate
+    each model's measurement chain (twin.diagnosis.measurement) instead of taking the documented
+    one. ``progress``
     (:mod:`twin.progress`) counts its stages and, within them, the batches of simulations."""
     t_start = time.perf_counter()
     dg = Diagnosis(scenario, recording_path, jobs=jobs, max_nfev=max_nfev, drive=drive, fit_sensors=fit_sensors)
