@@ -132,8 +132,8 @@ def test_drag_is_named_and_fitted(tmp_path):
     # 3 fitted standard deviations (and 5%), and the held-out recording's torque RMS falls.
     scenario = load_scenario("bench_base")
     layout = scenario.layout
-    drag = 0.02
-    eff = check_instance(EffectInstance("clutch_drag", {"drag_Nms_per_rad": drag}), layout, "t", "e")
+    drag_value = 0.02
+    eff = check_instance(EffectInstance("clutch_drag", {"drag_Nms_per_rad": drag_value}), layout, "t", "e")
     path, _ = _recording(tmp_path, scenario, [eff], seed=12)
     _, _, rig = record_case(scenario, [eff], seed=13)
     val_rec, _, _ = record_case(scenario, [eff], seed=14, rig=rig, conditions={"load_torque_Nm": 1.6})
@@ -142,7 +142,7 @@ def test_drag_is_named_and_fitted(tmp_path):
     assert result.verdict.kind is VerdictKind.EFFECTS and result.verdict.label == "clutch_drag", result.candidates[:3]
     (drag,) = result.chosen.effects
     p = drag.param("drag_Nms_per_rad")
-    assert abs(p.value - drag) < 3 * p.std + 0.05 * drag and p.unit == "N m s/rad"
+    assert abs(p.value - drag_value) < 3 * p.std + 0.05 * drag_value and p.unit == "N m s/rad"
     v = result.validation
     assert v.file_name == "val.csv" and v.rms_after["input_torque_Nm"] < v.rms_before["input_torque_Nm"]
     assert math.isfinite(result.wall_time_s)
