@@ -11,8 +11,8 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent / "twin"
 # The layers, lowest first: a package may import only those before it (and itself).
 LAYERS = ("twin.errors", "twin.units", "twin.progress", "twin.model", "twin.effects", "twin.sim", "twin.analysis",
-          "twin.io", "twin.report", "twin.paper", "twin.rig", "twin.diagnosis", "twin.commands", "twin.perf",
-          "twin.cli", "twin.__main__")
+          "twin.io", "twin.report", "twin.paper", "twin.rig", "twin.diagnosis", "twin.fleet", "twin.commands",
+          "twin.perf", "twin.cli", "twin.__main__")
 MAX_LINES = 500
 
 

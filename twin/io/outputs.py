@@ -246,3 +246,81 @@ def write_mdf(path, groups, *, comment: str = "", start_time=None) -> None:
             raise
     finally:
         mdf.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# tables, figures and batch folders (twin.fleet)
+
+TABLE_TYPES = ("float64", "int64", "bool", "string")
+
+
+def _cell(value, kind: str) -> str:
+    if value is None:
+        return ""
+    if kind == "float64":
+        return "nan" if value != value else repr(float(value))   # repr: the shortest text that reads back exactly
+    if kind == "bool":
+        return "true" if value else "false"
+    return str(value)
+
+
+def write_table_csv(path, columns: Mapping[str, list], types: Mapping[str, str]) -> None:
+    """A table as CSV: a header row, then one row per entry; floats as their shortest exact text,
+    an empty cell for a missing value."""
+    names = list(columns)
+    n = len(next(iter(columns.values()), []))
+    with atomic_file(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for i in range(n):
+            w.writerow([_cell(columns[c][i], types[c]) for c in names])
+
+
+def write_parquet(path, columns: Mapping[str, list], types: Mapping[str, str]) -> None:
+    """A table as Parquet through pyarrow, each column of its type in ``types`` (one of
+    TABLE_TYPES), None a null."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    kinds = {"float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_(), "string": pa.string()}
+    table = pa.table({c: pa.array(v, type=kinds[types[c]]) for c, v in columns.items()})
+    with atomic_file(path, "wb") as fh:
+        pq.write_table(table, fh)
+
+
+def write_figure(path, fig, *, dpi: int = 110) -> None:
+    """A matplotlib figure as PNG (rendered with Agg by ``Figure.savefig``)."""
+    with atomic_file(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=dpi)
+
+
+def open_batch_dir(path, marker_name: str, marker: Mapping, *, force: bool = False, inputs: Iterable = (),
+                   field: str = "--out", create: bool = True) -> bool:
+    """The folder of a batch whose finished tasks are kept in it as they finish: a folder that
+    ``marker_name`` marks as a batch of the same ``kind`` is taken up again (True); a new or empty
+    one is made and marked, as is a non-empty one with ``force``, which replaces it whole
+    (False). Anything else is refused before any work, as :func:`check_output_dir` refuses.
+    ``create=False`` only checks (and says whether it would take the folder up again)."""
+    p = Path(path)
+    mark = p / marker_name
+    if not force and p.is_dir() and mark.is_file():
+        try:
+            old = json.loads(mark.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            old = None
+        if not isinstance(old, dict) or old.get("kind") != marker.get("kind"):
+            raise TwinInputError(str(p), field, f"holds another batch ({mark.name} is not a {marker.get('kind')} "
+                                 "batch's); expected a new or empty folder, a folder of the same command to go on "
+                                 "with, or --force to replace it whole")
+        _check_writable_parent(p, str(p), field)
+        return True
+    check_output_dir(p, force=force, inputs=inputs, field=field)
+    if not create:
+        return False
+    if p.is_dir() and _is_nonempty_dir(p, str(p), field):
+        with staged_dir(p, force=True, field=field) as tmp:
+            write_json(tmp / marker_name, dict(marker))
+    else:
+        p.mkdir(parents=True, exist_ok=True)
+        write_json(mark, dict(marker))
+    return False

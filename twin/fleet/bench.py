@@ -1,0 +1,144 @@
+"""``twin fleet bench``: what a batch on Dask costs, measured on a sweep of real twin runs.
+
+The tasks are ``tasks`` runs of the scenario (``load.torque_Nm`` stepped over BENCH_LOAD_NM, so
+that no two are alike), the function a sweep runs (:func:`twin.fleet.tasks.sweep_task`):
+
+1. **direct**: each task called in this process, one after the other, after one call to warm up
+   (imports, first compile); its mean is the task time T;
+2. **1 and 2 workers**: a new LocalCluster of that many process workers (one thread each), one
+   warm-up task per worker, then the whole batch through :func:`twin.fleet.batch.run_batch`, the
+   path the commands take (no store). Throughput = tasks / wall time; the speed-up is the ratio of
+   the two; the overhead per task is the 1-worker wall time per task less T (against a direct
+   call) and less the task's own time measured on the worker (Dask's share);
+3. **data moved per task**: the pickled task (function reference and arguments) and its record.
+
+From these, an extrapolation to 10, 100 and 1000 workers under stated assumptions
+(:func:`extrapolate`). The machine's load average is recorded beside the numbers: a loaded
+machine makes every figure worse and the speed-up less than the worker count.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import platform
+import statistics
+import time
+from typing import Callable
+
+from twin.fleet.batch import dask_client, run_batch
+from twin.fleet.sweep import plan_sweep, sweep_tasks
+from twin.fleet.tasks import sweep_task
+from twin.progress import progress_of
+
+BENCH_LOAD_NM = (2.0, 2.5)
+WORKER_COUNTS = (1, 2)
+SCHEDULER_S_PER_TASK = 1e-3   # "Each task suffers about 1ms of overhead" (distributed.dask.org, Motivation)
+NETWORK_B_PER_S = 125e6       # assumed: 1 Gbit/s between the scheduler, the client and each worker
+EXTRAPOLATE_TO = (10, 100, 1000)
+
+
+def extrapolate(task_s: float, overhead_s: float, bytes_per_task: float, workers=EXTRAPOLATE_TO,
+                scheduler_s: float = SCHEDULER_S_PER_TASK, network_b_per_s: float = NETWORK_B_PER_S) -> list[dict]:
+    """Throughput of W workers on independent tasks: each worker spends T + o + d/B per task (task,
+    the overhead measured per task, its data over the network); the one scheduler handles tasks
+    one at a time at s each, so it passes at most 1/s per second:
+    throughput = min(W / (T + o + d/B), 1/s); efficiency = throughput T / W."""
+    per_worker = task_s + max(overhead_s, 0.0) + bytes_per_task / network_b_per_s
+    rows = []
+    for w in workers:
+        by_workers = w / per_worker
+        thr = min(by_workers, 1.0 / scheduler_s)
+        rows.append({"workers": w, "throughput_per_s": thr, "efficiency": thr * task_s / w,
+                     "bound": "workers" if by_workers <= 1.0 / scheduler_s else "scheduler"})
+    return rows
+
+
+def fleet_bench(scenario: str = "paper_upshift", *, tasks: int = 8, worker_counts=WORKER_COUNTS, progress=None,
+                say: Callable[[str], None] | None = None) -> dict:
+    """Measure (see the module); returns the figures as a dict (``bench_table`` prints it)."""
+    plan = plan_sweep(scenario, [f"load.torque_Nm={BENCH_LOAD_NM[0]}:{BENCH_LOAD_NM[1]}:{tasks}"])
+    batch = sweep_tasks(plan)
+    load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    stages = progress_of(progress).task("fleet bench", total=1 + len(worker_counts), unit="stage")
+    sweep_task(*batch[0].args)   # warm-up: imports and the first compile
+    direct, records = [], []
+    for t in batch:
+        t0 = time.perf_counter()
+        rec = t.fn(*t.args)
+        direct.append(time.perf_counter() - t0)
+        records.append(rec)
+        if rec["row"]["status"] != "ok":
+            raise RuntimeError(f"bench task {t.label} failed: {rec['row']['error']}")
+    stages.update(1, done="direct")
+    task_s = statistics.fmean(direct)
+    sizes_in = [len(pickle.dumps((t.fn, t.args))) for t in batch]
+    sizes_out = [len(pickle.dumps(rec)) for rec in records]
+    runs = {}
+    for w in worker_counts:
+        with dask_client(None, w, say=say) as client:
+            t0 = time.perf_counter()
+            addresses = sorted(client.scheduler_info()["workers"])
+            warm = [client.submit(sweep_task, *batch[0].args, workers=[a], allow_other_workers=False, pure=False)
+                    for a in addresses]
+            client.gather(warm)
+            del warm
+            warm_s = time.perf_counter() - t0
+            out = run_batch(batch, None, client, name=f"bench{w}", unit="run")
+        on_worker = [r["row"]["wall_time_s"] for r in out.records]
+        runs[w] = {"workers": w, "wall_s": out.wall_s, "throughput_per_s": tasks / out.wall_s,
+                   "task_on_worker_s": statistics.fmean(on_worker), "warm_up_s": warm_s,
+                   "errors": sum(r["row"]["status"] != "ok" for r in out.records)}
+        stages.update(1, done=f"{w} worker(s)")
+    stages.close()
+    one = runs.get(1)
+    overhead_direct = one["wall_s"] / tasks - task_s if one else None
+    overhead_dask = one["wall_s"] / tasks - one["task_on_worker_s"] if one else None
+    bytes_per_task = statistics.fmean(sizes_in) + statistics.fmean(sizes_out)
+    result = {
+        "scenario": str(plan.scenario.path), "tasks": tasks, "task_s": task_s, "task_s_min": min(direct),
+        "task_s_max": max(direct), "runs": [runs[w] for w in worker_counts],
+        "speedup_2_vs_1": runs[2]["throughput_per_s"] / runs[1]["throughput_per_s"] if 1 in runs and 2 in runs else None,
+        "overhead_per_task_vs_direct_s": overhead_direct,
+        "overhead_per_task_dask_s": overhead_dask,
+        "overhead_fraction_vs_direct": overhead_direct / task_s if one else None,
+        "bytes_in_per_task": statistics.fmean(sizes_in), "bytes_out_per_task": statistics.fmean(sizes_out),
+        "assumptions": {"scheduler_s_per_task": SCHEDULER_S_PER_TASK,
+                        "scheduler_source": "distributed.dask.org: 'Each task suffers about 1ms of overhead'",
+                        "network_bytes_per_s": NETWORK_B_PER_S, "task_s": task_s,
+                        "overhead_s": max(overhead_dask or 0.0, 0.0),
+                        "tasks": "independent (no data passed between tasks), inputs read from a shared file system"},
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+                    "load_average_1min_before": load_before,
+                    "load_average_1min_after": os.getloadavg()[0] if hasattr(os, "getloadavg") else None},
+    }
+    result["extrapolation"] = extrapolate(task_s, max(overhead_dask or 0.0, 0.0), bytes_per_task)
+    return result
+
+
+def _f(x, fmt: str) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def bench_table(r: dict) -> str:
+    """What ``twin fleet bench`` prints."""
+    m = r["machine"]
+    lines = [f"fleet bench: {r['tasks']} runs of {r['scenario']}; {m['cpus']} CPUs, load average "
+             f"{_f(m['load_average_1min_before'], '.2f')} before, {_f(m['load_average_1min_after'], '.2f')} after",
+             f"  task, called directly: {r['task_s']:.3f} s mean ({r['task_s_min']:.3f} .. {r['task_s_max']:.3f})",
+             "  workers  wall (s)  throughput (runs/s)  task on worker (s)  warm-up (s)  errors"]
+    for run in r["runs"]:
+        lines.append(f"  {run['workers']:>7}  {run['wall_s']:>8.2f}  {run['throughput_per_s']:>19.3f}  "
+                     f"{run['task_on_worker_s']:>18.3f}  {run['warm_up_s']:>11.2f}  {run['errors']:>6}")
+    lines += [f"  speed-up 2 vs 1 worker: {_f(r['speedup_2_vs_1'], '.2f')}x",
+              f"  overhead per task (1 worker): {_f(r['overhead_per_task_vs_direct_s'], '.4f')} s against a direct call "
+              f"({_f(100 * r['overhead_fraction_vs_direct'] if r['overhead_fraction_vs_direct'] is not None else None, '.1f')}"
+              f"% of a task), {_f(r['overhead_per_task_dask_s'], '.4f')} s against the task's time on the worker",
+              f"  data per task: {r['bytes_in_per_task']:.0f} B in, {r['bytes_out_per_task']:.0f} B out", "",
+              "extrapolation (assumed: independent tasks of the measured T, the measured overhead o per task, "
+              f"{r['assumptions']['scheduler_s_per_task'] * 1e3:g} ms of the one scheduler per task after Dask's "
+              f"documentation, {r['assumptions']['network_bytes_per_s'] / 1e6:g} MB/s to each worker):",
+              "  workers  throughput (runs/s)  efficiency  bound by"]
+    for e in r["extrapolation"]:
+        lines.append(f"  {e['workers']:>7}  {e['throughput_per_s']:>19.1f}  {e['efficiency']:>10.1%}  {e['bound']}")
+    return "\n".join(lines)

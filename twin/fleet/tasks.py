@@ -1,0 +1,120 @@
+"""The tasks a batch runs on its workers, each a plain function of plain arguments returning a
+record ``{"row": {...}, "detail": {...}, "reusable": bool}``:
+
+- :func:`diagnose_task`: one recording's diagnosis (:func:`twin.diagnosis.verdict.diagnose`, one
+  process: the worker is the unit of parallelism), its row of the fleet table and its whole
+  ``diagnosis.json`` as the detail;
+- :func:`sweep_task`: one scenario run at one point of a sweep (:func:`twin.sim.run.run`) and the
+  shift-quality metrics of each shift (:mod:`twin.analysis.shift_quality`).
+
+Bad input (TwinInputError) and a fault during a run (TwinRunError) are the task's result, an error
+row with the one-line message, and are kept like any result: the same inputs give the same error.
+Anything else is raised, for Dask to retry (twin.fleet.batch)."""
+
+from __future__ import annotations
+
+import math
+import time
+import tomllib
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from twin.errors import TwinInputError, TwinRunError
+
+OK, ERROR = "ok", "error"
+
+
+def error_record(message: str, *, reusable: bool = True) -> dict:
+    return {"row": {"status": ERROR, "error": message}, "detail": None, "reusable": reusable}
+
+
+def _guarded(fn, *args) -> dict:
+    t0 = time.perf_counter()
+    try:
+        record = fn(*args)
+    except TwinInputError as exc:
+        record = error_record(f"bad input: {exc}")
+    except TwinRunError as exc:
+        record = error_record(f"run stopped: {exc}")
+    record["row"]["wall_time_s"] = time.perf_counter() - t0
+    return record
+
+
+# ----- a diagnosis ------------------------------------------------------------------------------------
+def diagnosis_row(d: Mapping) -> dict:
+    """The fleet table's columns of one ``diagnosis.json``: the verdict, the named effects'
+    parameters with their 1-sigma uncertainty (``<effect>.<param>``, ``<effect>.<param>.std``), the
+    calibration (``calibration.<name>``, a relative change) and the RMS per channel before (the
+    nominal twin) and after (the chosen model), in the channel's units."""
+    v = d["verdict_detail"]
+    row: dict[str, Any] = {"status": OK, "error": None, "verdict": d["verdict"], "verdict_kind": v["kind"],
+                           "tied": "; ".join(v["tied"]) or None, "score": d["chosen_score"],
+                           "simulations": d["simulations"], "findings": "; ".join(d["findings"]) or None}
+    chosen = next(c for c in d["candidates"] if c["effect"] == d["chosen"])
+    if v["kind"] in ("effects", "indistinguishable"):
+        for e in chosen["effects"]:
+            for p in e["params"]:
+                row[f"{e['label']}.{p['name']}"] = p["value"]
+                row[f"{e['label']}.{p['name']}.std"] = p["std"]
+    for p in d["calibration_detail"]:
+        row[f"calibration.{p['name']}"] = p["value"]
+    for c, x in d["rms_before"].items():
+        row[f"rms_before.{c}"] = x
+    for c, x in d["rms_after"].items():
+        row[f"rms_after.{c}"] = x
+    return row
+
+
+def _diagnose(scenario_path: str, recording: str, validate: str | None, drive: str) -> dict:
+    from twin.diagnosis.verdict import diagnose
+    from twin.io.scenario import load_scenario
+
+    result, _ = diagnose(load_scenario(scenario_path), recording, validate_path=validate, jobs=1, drive=drive)
+    d = result.to_json()
+    return {"row": diagnosis_row(d), "detail": d, "reusable": True}
+
+
+def diagnose_task(scenario_path: str, recording: str, validate: str | None = None, drive: str = "controller") -> dict:
+    """One recording diagnosed against its scenario (a record; see the module)."""
+    return _guarded(_diagnose, scenario_path, recording, validate, drive)
+
+
+# ----- a sweep run -----------------------------------------------------------------------------------
+METRICS = ("shift_time_s", "peak_accel_rad_s2", "rms_accel_rad_s2", "peak_jerk_rad_s3", "rms_jerk_rad_s3",
+           "vdv_rad_s-1.75")
+
+
+def quality_columns(i: int, q: Mapping) -> dict:
+    """Shift ``i``'s columns (``shift<i>.<metric>``) from its shift-quality JSON."""
+    p = f"shift{i}."
+    row: dict[str, Any] = {p + "t_s": q["t_s"], p + "from": q["from"], p + "to": q["to"]}
+    row.update({p + k: q[k] for k in METRICS})
+    row[p + "slip_energy_J"] = math.fsum(q["slip_energy_J"].values())
+    row.update({f"{p}slip_energy_J.{c}": e for c, e in sorted(q["slip_energy_J"].items())})
+    row[p + "torque_hole_depth_Nm"] = q["torque_hole"]["depth_Nm"]
+    row[p + "torque_hole_duration_s"] = q["torque_hole"]["duration_s"]
+    row[p + "overshoot_rpm"] = q["speed_overshoot"]["overshoot_rpm"]
+    row[p + "window_truncated"] = q["window_truncated"]
+    return row
+
+
+def _sweep_run(scenario_text: str, scenario_path: str, places: Mapping, point: Mapping[str, float]) -> dict:
+    from twin.analysis.shift_quality import shift_qualities
+    from twin.fleet.vary import check_point
+    from twin.sim.run import run
+
+    raw = tomllib.loads(scenario_text)
+    scenario = check_point(raw, {k: tuple(map(tuple, v)) for k, v in places.items()}, point, scenario_path,
+                           Path(scenario_path))
+    result = run(scenario.spec)
+    qualities = [q.to_json() for q in shift_qualities(result)]
+    row: dict[str, Any] = {"status": OK, "error": None, "warnings": "; ".join(result.warnings) or None}
+    for i, q in enumerate(qualities):
+        row.update(quality_columns(i, q))
+    return {"row": row, "detail": {"shift_quality": qualities}, "reusable": True}
+
+
+def sweep_task(scenario_text: str, scenario_path: str, places: Mapping[str, Sequence], point: Mapping[str, float]) -> dict:
+    """The scenario (its text) run with the varied fields (``places``, twin.fleet.vary.targets) at
+    ``point`` (a record; see the module)."""
+    return _guarded(_sweep_run, scenario_text, scenario_path, places, point)
