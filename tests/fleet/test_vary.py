@@ -125,3 +125,14 @@ def test_pareto_front_keeps_exactly_the_points_nothing_betters():
     for i in range(200):   # brute force: i is on the front iff no j is <= in both and < in one
         dominated = any(xs[j] <= xs[i] and ys[j] <= ys[i] and (xs[j] < xs[i] or ys[j] < ys[i]) for j in range(200))
         assert (i in front) == (not dominated)
+
+
+def test_the_torque_intervention_is_varied_where_the_shift_has_one(tmp_path):
+    text = resolve_scenario_path(SCENARIO).read_text().replace(
+        'to = "gear2"', 'to = "gear2"\ntorque_intervention_Nm = 0.5\nintervention_start_s = 0.0\nintervention_end_s = 0.08', 1)
+    p = tmp_path / "with_intervention.toml"
+    p.write_text(text)
+    plan = plan_sweep(str(p), ["shifts[0].torque_intervention_Nm=0.2:1.0:3", "shifts[0].intervention_end_s=0.05:0.1:2"])
+    raw = tomllib.loads(text)
+    last = check_point(raw, plan.places, plan.points[-1], str(p), p).spec.shifts[0].intervention
+    assert (last.reduction_Nm, last.start_s, last.end_s) == (1.0, 0.0, 0.1) and len(plan.points) == 6

@@ -13,6 +13,7 @@ from twin.commands.args import SEED, whole
 from twin.errors import TwinInputError
 
 WORKERS = whole(1, 256, "a number of workers")
+EXIT_INTERRUPTED = 130   # as the command line's own Ctrl-C (128 + SIGINT)
 DEFAULT_WORKERS = 2
 SWEEP_HELP = "run a scenario over a design of its fields (clutch capacity, ramps, torque intervention, load); " \
              "one row per run with the shift-quality metrics, and the trade-offs with their Pareto fronts"
@@ -54,8 +55,8 @@ def add_commands(command) -> None:
     _batch_args(d, "twin fleet diagnose")
     b = subcommand("bench", cmd_fleet_bench, "measure a batch's throughput at 1 and 2 workers and Dask's overhead "
                    "per task against a direct call, on a sweep of real twin runs; extrapolate to more workers")
-    b.add_argument("scenario", nargs="?", default="paper_upshift", help="the scenario whose runs are the tasks "
-                   "(each should take a second or more)")
+    b.add_argument("scenario", nargs="?", default="amt_truck_upshifts", help="the scenario whose runs are the "
+                   "tasks (each should take a second or more)")
     b.add_argument("--tasks", type=whole(2, 1000, "a number of tasks"), default=8, metavar="N",
                    help="runs per measurement")
     b.add_argument("--json", action="store_true", help="as JSON")
@@ -83,6 +84,14 @@ def _client(args, where: str):
     return dask_client(args.scheduler, args.workers or DEFAULT_WORKERS, where=where)
 
 
+def _interrupted(out, progress) -> int:
+    """Ctrl-C during a batch: what was finished is kept, and said so (exit code 130)."""
+    progress.close()
+    print(f"twin: interrupted; the finished tasks are kept in {out}/tasks and a rerun goes on from them; the "
+          "table and the report were not written", file=sys.stderr, flush=True)
+    return EXIT_INTERRUPTED
+
+
 def cmd_fleet(args, progress) -> int:   # argparse requires a subcommand; this is never reached
     raise TwinInputError("twin fleet", "SUBCOMMAND", "expected diagnose or bench")
 
@@ -95,8 +104,12 @@ def cmd_fleet_diagnose(args, progress) -> int:
     manifest = read_manifest(args.manifest)   # bad input ends here, before any work
     _check_cluster(args, "twin fleet diagnose")
     open_folder(manifest, args.out, force=args.force, create=False)
-    with _client(args, "twin fleet diagnose") as client:
-        done = diagnose_fleet(manifest, open_folder(manifest, args.out, force=args.force), client, progress=progress)
+    try:
+        with _client(args, "twin fleet diagnose") as client:
+            done = diagnose_fleet(manifest, open_folder(manifest, args.out, force=args.force), client,
+                                  progress=progress)
+    except KeyboardInterrupt:
+        return _interrupted(args.out, progress)
     o, rep = done.outcome, done.report
     verdicts = ", ".join(f"{v} {n}" for v, n in rep["verdicts"].items()) or "none diagnosed"
     print(f"{len(done.rows)} recording(s): {verdicts}; {len(rep['errors'])} error(s), {len(rep['outliers'])} outlier(s) "
@@ -112,8 +125,11 @@ def cmd_sweep(args, progress) -> int:
     plan = plan_sweep(args.scenario, args.vary, lhs=args.lhs, seed=args.seed)   # every point checked, before any work
     _check_cluster(args, "twin sweep")
     open_folder(plan, args.out, force=args.force, create=False)
-    with _client(args, "twin sweep") as client:
-        done = run_sweep(plan, open_folder(plan, args.out, force=args.force), client, progress=progress)
+    try:
+        with _client(args, "twin sweep") as client:
+            done = run_sweep(plan, open_folder(plan, args.out, force=args.force), client, progress=progress)
+    except KeyboardInterrupt:
+        return _interrupted(args.out, progress)
     o, s = done.outcome, done.summary
     front = s["pareto_fronts"].get("shift0", {}).get("time_jerk", [])
     print(f"{s['runs']} run(s) ({s['design']}): {o.computed} run, {o.reused} reused, {s['errors']} error(s), in "

@@ -1,7 +1,8 @@
 """``twin fleet bench``: what a batch on Dask costs, measured on a sweep of real twin runs.
 
-The tasks are ``tasks`` runs of the scenario (``load.torque_Nm`` stepped over BENCH_LOAD_NM, so
-that no two are alike), the function a sweep runs (:func:`twin.fleet.tasks.sweep_task`):
+The tasks are ``tasks`` runs of the scenario (by default the AMT truck's four up-shifts, about
+1.5 s a run; the capacity of the layout's first clutch stepped over +-``BENCH_SPREAD`` of its
+nominal, so that no two are alike), the function a sweep runs (:func:`twin.fleet.tasks.sweep_task`):
 
 1. **direct**: each task called in this process, one after the other, after one call to warm up
    (imports, first compile); its mean is the task time T;
@@ -31,7 +32,8 @@ from twin.fleet.sweep import plan_sweep, sweep_tasks
 from twin.fleet.tasks import sweep_task
 from twin.progress import progress_of
 
-BENCH_LOAD_NM = (2.0, 2.5)
+BENCH_SCENARIO = "amt_truck_upshifts"
+BENCH_SPREAD = 0.1
 WORKER_COUNTS = (1, 2)
 SCHEDULER_S_PER_TASK = 1e-3   # "Each task suffers about 1ms of overhead" (distributed.dask.org, Motivation)
 NETWORK_B_PER_S = 125e6       # assumed: 1 Gbit/s between the scheduler, the client and each worker
@@ -54,10 +56,20 @@ def extrapolate(task_s: float, overhead_s: float, bytes_per_task: float, workers
     return rows
 
 
-def fleet_bench(scenario: str = "paper_upshift", *, tasks: int = 8, worker_counts=WORKER_COUNTS, progress=None,
+def bench_vary(scenario: str, tasks: int) -> str:
+    """The varied field of the bench's sweep: the first clutch's capacity, +-BENCH_SPREAD."""
+    from twin.io.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    clutch = sc.layout.clutches[0]
+    cap = sc.spec.params[clutch.capacity]
+    return f"capacity.{clutch.name}={(1 - BENCH_SPREAD) * cap!r}:{(1 + BENCH_SPREAD) * cap!r}:{tasks}"
+
+
+def fleet_bench(scenario: str = BENCH_SCENARIO, *, tasks: int = 8, worker_counts=WORKER_COUNTS, progress=None,
                 say: Callable[[str], None] | None = None) -> dict:
     """Measure (see the module); returns the figures as a dict (``bench_table`` prints it)."""
-    plan = plan_sweep(scenario, [f"load.torque_Nm={BENCH_LOAD_NM[0]}:{BENCH_LOAD_NM[1]}:{tasks}"])
+    plan = plan_sweep(scenario, [bench_vary(scenario, tasks)])
     batch = sweep_tasks(plan)
     load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     stages = progress_of(progress).task("fleet bench", total=1 + len(worker_counts), unit="stage")
@@ -96,12 +108,13 @@ def fleet_bench(scenario: str = "paper_upshift", *, tasks: int = 8, worker_count
     overhead_dask = one["wall_s"] / tasks - one["task_on_worker_s"] if one else None
     bytes_per_task = statistics.fmean(sizes_in) + statistics.fmean(sizes_out)
     result = {
-        "scenario": str(plan.scenario.path), "tasks": tasks, "task_s": task_s, "task_s_min": min(direct),
+        "scenario": str(plan.scenario.path), "vary": plan.varies[0].name, "tasks": tasks, "task_s": task_s, "task_s_min": min(direct),
         "task_s_max": max(direct), "runs": [runs[w] for w in worker_counts],
         "speedup_2_vs_1": runs[2]["throughput_per_s"] / runs[1]["throughput_per_s"] if 1 in runs and 2 in runs else None,
         "overhead_per_task_vs_direct_s": overhead_direct,
         "overhead_per_task_dask_s": overhead_dask,
         "overhead_fraction_vs_direct": overhead_direct / task_s if one else None,
+        "overhead_fraction_dask": overhead_dask / one["task_on_worker_s"] if one else None,
         "bytes_in_per_task": statistics.fmean(sizes_in), "bytes_out_per_task": statistics.fmean(sizes_out),
         "assumptions": {"scheduler_s_per_task": SCHEDULER_S_PER_TASK,
                         "scheduler_source": "distributed.dask.org: 'Each task suffers about 1ms of overhead'",
@@ -123,7 +136,7 @@ def _f(x, fmt: str) -> str:
 def bench_table(r: dict) -> str:
     """What ``twin fleet bench`` prints."""
     m = r["machine"]
-    lines = [f"fleet bench: {r['tasks']} runs of {r['scenario']}; {m['cpus']} CPUs, load average "
+    lines = [f"fleet bench: {r['tasks']} runs of {r['scenario']} ({r['vary']}); {m['cpus']} CPUs, load average "
              f"{_f(m['load_average_1min_before'], '.2f')} before, {_f(m['load_average_1min_after'], '.2f')} after",
              f"  task, called directly: {r['task_s']:.3f} s mean ({r['task_s_min']:.3f} .. {r['task_s_max']:.3f})",
              "  workers  wall (s)  throughput (runs/s)  task on worker (s)  warm-up (s)  errors"]
@@ -133,7 +146,8 @@ def bench_table(r: dict) -> str:
     lines += [f"  speed-up 2 vs 1 worker: {_f(r['speedup_2_vs_1'], '.2f')}x",
               f"  overhead per task (1 worker): {_f(r['overhead_per_task_vs_direct_s'], '.4f')} s against a direct call "
               f"({_f(100 * r['overhead_fraction_vs_direct'] if r['overhead_fraction_vs_direct'] is not None else None, '.1f')}"
-              f"% of a task), {_f(r['overhead_per_task_dask_s'], '.4f')} s against the task's time on the worker",
+              f"% of a task), {_f(r['overhead_per_task_dask_s'], '.4f')} s against the task's time on the worker "
+              f"({_f(100 * r['overhead_fraction_dask'] if r['overhead_fraction_dask'] is not None else None, '.2f')}%)",
               f"  data per task: {r['bytes_in_per_task']:.0f} B in, {r['bytes_out_per_task']:.0f} B out", "",
               "extrapolation (assumed: independent tasks of the measured T, the measured overhead o per task, "
               f"{r['assumptions']['scheduler_s_per_task'] * 1e3:g} ms of the one scheduler per task after Dask's "

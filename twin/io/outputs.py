@@ -8,8 +8,12 @@ stale result passed off as complete.
   written into it, it takes the target's place whole (an old folder, replaced only with
   ``force``, is moved aside first and removed last; if the swap fails it is put back as it was).
 * :func:`atomic_file` writes one file beside its target and renames it into place at the end
-  (:func:`write_json`, :func:`write_text` and :func:`write_csv` use it); :func:`write_mdf` has
-  asammdf save an MDF4 file beside its target, renamed into place the same way.
+  (:func:`write_json`, :func:`write_text` and :func:`write_csv` use it, as do the tables of
+  :func:`write_table_csv` and :func:`write_parquet` and the figures of :func:`write_figure`);
+  :func:`write_mdf` has asammdf save an MDF4 file beside its target, renamed into place the same way.
+* :func:`open_batch_dir` checks and marks the folder of a batch (twin.fleet) that keeps each
+  finished task in it as it finishes, each file written whole as above; an earlier batch of the
+  same kind is gone on with.
 
 Renames stay within one folder, so they are atomic on POSIX file systems. Replacing a non-empty
 folder takes two renames (old aside, new in): between them, for a moment, the target is absent,
