@@ -125,6 +125,7 @@ def run_batch(tasks: Sequence[Task], store: TaskStore | None, client, *, name: s
             todo[t.key] = t
     reused = len(records)
     failed = 0
+    errors = sum(r["row"].get("status") != "ok" for r in records.values())
     bar = progress_of(progress).task(name, total=len(todo), unit=unit)
     try:
         futures = {client.submit(t.fn, *t.args, key=f"{name}-{k[:16]}-{time.monotonic_ns()}", pure=False,
@@ -142,7 +143,8 @@ def run_batch(tasks: Sequence[Task], store: TaskStore | None, client, *, name: s
             records[k] = record
             if store is not None and record.get("reusable"):
                 store.put(k, record)
-            bar.update(1, errors=sum(r["row"].get("status") != "ok" for r in records.values()))
+            errors += record["row"].get("status") != "ok"
+            bar.update(1, errors=errors)
         del futures
     finally:
         bar.close()

@@ -67,7 +67,9 @@ def plot_tradeoff(panels: Sequence[Mapping], xlabel: str, ylabel: str, color_lab
         x = np.asarray([np.nan if v is None else v for v in p["x"]], dtype=float)
         y = np.asarray([np.nan if v is None else v for v in p["y"]], dtype=float)
         c = p.get("color")
-        sc = ax.scatter(x, y, c=c if c is not None else "C0", cmap="viridis", s=22, alpha=0.85, label="runs")
+        c = None if c is None else np.asarray([np.nan if v is None else v for v in c], dtype=float)
+        sc = ax.scatter(x, y, c=c if c is not None else "C0", cmap="viridis" if c is not None else None, s=22,
+                        alpha=0.85, label="runs")
         sc.set_gid("runs")
         if c is not None and color_label:
             fig.colorbar(sc, ax=ax, label=color_label)
