@@ -41,7 +41,8 @@ def add_commands(command) -> None:
     """Register ``twin fleet`` (diagnose, bench) and ``twin sweep`` with the command line's
     ``command(name, func, help)``."""
     f = command("fleet", cmd_fleet, FLEET_HELP)
-    sub = f.add_subparsers(dest="fleet_command", required=True, metavar="SUBCOMMAND")
+    sub = f.add_subparsers(dest="fleet_command", required=True, metavar="SUBCOMMAND",
+                           help="diagnose (a manifest's recordings) or bench (what a batch costs)")
 
     def subcommand(name: str, func, help_text: str):
         c = sub.add_parser(name, help=help_text, description=help_text, formatter_class=f.formatter_class)
