@@ -48,7 +48,8 @@ def excess_variance(scenario, recording_path, *, jobs: int = 2) -> dict[str, lis
     residual inside segment j of every engagement, less the noise's 1. The calibration is taken
     twice: without inflation, then with the recording's own excess inflating the segments, so that
     the calibration does not bend the toleranced parameters to the engagement's residual (the
-    diagnosis calibrates with the allowance in place)."""
+    diagnosis calibrates with the allowance in place); each time re-converged under the residual's
+    noise structure, as the diagnosis does (Diagnosis.reweight)."""
     dg = Diagnosis(scenario, recording_path, jobs=jobs)
     try:
         dg.choose_controller_delay()
@@ -59,7 +60,10 @@ def excess_variance(scenario, recording_path, *, jobs: int = 2) -> dict[str, lis
         amplitude: dict = {}
         for _ in range(2):
             dg.set_event_allowance(segments, amplitude)
-            r = dg.calibrate().residual * np.concatenate([dg.sigma_t[c] / dg.sigma[c] for c in dg.exp.channels])
+            cal = dg.calibrate()
+            dg.set_noise(cal.residual)   # and re-converged under the noise structure, as the diagnosis does
+            cal = dg.reweight(cal)
+            r = cal.residual * np.concatenate([dg.sigma_t[c] / dg.sigma[c] for c in dg.exp.channels])
             excess = {c: [float(np.mean(r[i * n:(i + 1) * n][m] ** 2) - 1.0) if m.any() else 0.0 for m in masks]
                       for i, c in enumerate(dg.exp.channels)}
             amplitude = {c: [math.sqrt(max(0.0, e)) for e in es] for c, es in excess.items()}
@@ -76,13 +80,13 @@ def allowance_from(excess: list[dict[str, list[float]]]) -> dict[str, list[float
     return {c: [round(math.sqrt(max(0.0, max(e[c][j] for e in excess))), 2) for j in range(n_seg)] for c in channels}
 
 
-def _recordings(variant: str, scenario, seeds: int, folder: Path) -> list[Path]:
+def _recordings(variant: str, scenario, seeds: int, folder: Path, first_seed: int = FIRST_SEED) -> list[Path]:
     paths = []
     for k in range(seeds):
         if variant == BENCH:
-            rec, _, _ = record_case(scenario, (), seed=FIRST_SEED + k)
+            rec, _, _ = record_case(scenario, (), seed=first_seed + k)
         else:
-            rec, _ = zoo.record(variant, scenario, (), seed=FIRST_SEED + k)
+            rec, _ = zoo.record(variant, scenario, (), seed=first_seed + k)
         path = folder / f"{variant}_{k}.csv"
         write_recording(path, rec)
         paths.append(path)
@@ -95,19 +99,24 @@ CONFIGS = ("default", "none", "measured", "options")
 
 
 def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: int, *, jobs: int = 2,
-            config: str = "default", diagnoses: bool = True) -> dict:
+            config: str = "default", diagnoses: bool = True, excess: bool = True,
+            first_seed: int = FIRST_SEED) -> dict:
     """The allowance from the training variants, and every recording's statistics with the
     diagnosis in ``config`` (CONFIGS): ``default`` (what twin diagnose runs: the allowance recorded
     in twin.diagnosis.rules), ``none`` (no allowance), ``measured`` (the allowance measured here)
     or ``options`` (that and every model's sensors fitted). ``diagnoses`` False: the allowance
-    alone."""
+    alone; ``excess`` False: the diagnoses alone (no allowance measured). Every row keeps each
+    candidate's evidence, so that what a difference of form buys each effect can be read off."""
     scenario = load_scenario(scenario_name)
     with tempfile.TemporaryDirectory(prefix="twin-allowance-") as tmp:
         folder = Path(tmp)
-        train_paths = {v: _recordings(v, scenario, seeds, folder) for v in train}
-        held_paths = {v: _recordings(v, scenario, seeds, folder) for v in held_out}
-        excess = {v: [excess_variance(scenario, p, jobs=jobs) for p in ps] for v, ps in train_paths.items()}
-        allowance = allowance_from([e for es in excess.values() for e in es])
+        train_paths = {v: _recordings(v, scenario, seeds, folder, first_seed) for v in train}
+        held_paths = {v: _recordings(v, scenario, seeds, folder, first_seed) for v in held_out}
+        excess_of = {v: [excess_variance(scenario, p, jobs=jobs) for p in ps] for v, ps in train_paths.items()} \
+            if excess else {}
+        allowance = allowance_from([e for es in excess_of.values() for e in es]) if excess_of else None
+        if allowance is None and config in ("measured", "options"):
+            raise ValueError(f"config {config!r} needs the allowance measured (excess=True)")
         chosen = {"default": None, "none": {}, "measured": allowance, "options": allowance}[config]
         rows = []
         for group, paths in (("train", train_paths), ("held-out", held_paths)) if diagnoses else ():
@@ -122,10 +131,11 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
                                  "whitened_peak_sigma": lvl["whitened_peak_sigma"],
                                  "reduced_chi2": lvl["reduced_chi2"],
                                  "significance_sigma": lvl["significance_sigma"],
+                                 "candidates": {c.label: c.score for c in result.candidates if c.effects},
                                  "wall_time_s": result.wall_time_s})
     trained = [r for r in rows if r["group"] == "train"]
-    return {"scenario": scenario_name, "train": train, "held_out": held_out, "seeds": seeds, "config": config,
-            "excess_variance": excess,
+    return {"scenario": scenario_name, "train": train, "held_out": held_out, "seeds": seeds, "first_seed": first_seed,
+            "config": config, "excess_variance": excess_of,
             "EVENT_ALLOWANCE_SIGMA": allowance,
             "MODEL_FORM_WINDOW_SIGMA": max((r["whitened_peak_sigma"] for r in trained), default=None),
             "MODEL_FORM_EVIDENCE": max((r["best_evidence"] for r in trained), default=None),
@@ -140,16 +150,19 @@ def main(argv=None) -> int:
     ap.add_argument("--held-out", default="reduced_ode,bench", help="variants it is only checked on (bench: the "
                     "twin's own test bench)")
     ap.add_argument("--seeds", type=int, default=3, help="no-effect recordings per variant")
+    ap.add_argument("--first-seed", type=int, default=FIRST_SEED, help="the first recording's seed (the bank's are "
+                    "2018000 on)")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes per diagnosis")
     ap.add_argument("--config", default="default", choices=CONFIGS, help="the diagnosis run on every recording: as "
                     "twin diagnose runs it, with no allowance, with the allowance measured here, or with that and "
                     "every model's sensors fitted")
     ap.add_argument("--allowance-only", action="store_true", help="measure the allowance, run no diagnosis")
+    ap.add_argument("--diagnoses-only", action="store_true", help="run the diagnoses, measure no allowance")
     ap.add_argument("--out", help="also write the measurement as JSON here")
     args = ap.parse_args(argv)
     out = measure(args.scenario, args.train.split(","), [v for v in args.held_out.split(",") if v],
                   args.seeds, jobs=args.jobs, config=args.config,
-                  diagnoses=not args.allowance_only)
+                  diagnoses=not args.allowance_only, excess=not args.diagnoses_only, first_seed=args.first_seed)
     text = json.dumps(out, indent=2)
     if args.out:
         write_text(args.out, text + "\n")

@@ -17,6 +17,7 @@ from twin.diagnosis.result import (
 )
 from twin.diagnosis.rules import (
     EVIDENCE_MIN,
+    EVIDENCE_NEEDED,
     PAIR_RELATIVE,
     TIE_MARGIN,
 )
@@ -123,6 +124,15 @@ def _evidence(result: DiagnosisResult, cand: Candidate) -> str:
     return text + "."
 
 
+def _needed(result: DiagnosisResult) -> float:
+    """The evidence the first effect needed (diagnosis.json's residual_level, else the rules')."""
+    return float((result.residual_level or {}).get("evidence_needed", EVIDENCE_NEEDED))
+
+
+def _form_note(need: float) -> str:
+    return ": what a difference of the rig's form alone bought on rigs of other form" if need > EVIDENCE_MIN else ""
+
+
 def _why_not(result: DiagnosisResult, pair: Candidate) -> str:
     """Why a better-scoring pair was not chosen, by the verdict's pair rules."""
     singles = [c for c in result.candidates if len(c.effects) == 1]
@@ -155,8 +165,10 @@ def _verdict(result: DiagnosisResult) -> list[str]:
                  f"{fit_name} to the noise; no effect of the library earns its extra parameters."]
         other = _best_other(result, chosen)
         if other is not None:
+            need = _needed(result)
             lines += ["", f"The best candidate, `{other.label}`, is {likelier(-other.score, 'the calibrated twin')}; "
-                          f"adding physics takes {times(EVIDENCE_MIN)} more likely ({EVIDENCE_MIN:g} BIC units)."]
+                          f"adding physics takes {times(need)} more likely ({need:g} BIC units"
+                          f"{_form_note(need)})."]
         return lines
     if v.kind is VerdictKind.UNEXPLAINED:
         model = (f"The twin, calibrated and with the library's best candidate `{chosen.label}`," if chosen.effects
@@ -283,7 +295,8 @@ def _calibration(result: DiagnosisResult) -> list[str]:
 def _candidates(result: DiagnosisResult) -> list[str]:
     chosen = result.chosen
     lines = ["## Candidates", "",
-             f"Ranked by evidence (effective BIC gain over the calibrated twin; {EVIDENCE_MIN:g} is very strong).", "",
+             f"Ranked by evidence (effective BIC gain over the calibrated twin; {EVIDENCE_MIN:g} is very strong, "
+             f"and an effect is named from {_needed(result):g}{_form_note(_needed(result))}).", "",
              "| model | evidence | against the chosen model | parameters |", "|---|---|---|---|"]
     for c in result.candidates[:TABLE_ROWS]:
         rel = "chosen" if c is chosen else likelier(c.bic_eff - chosen.bic_eff, "the chosen")

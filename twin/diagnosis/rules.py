@@ -5,7 +5,13 @@ from __future__ import annotations
 LOCATE_WINDOW_S = 0.025      # residual smoothed over this window to locate mismatches
 LOCATE_SIGMA = 5.0           # ... and flagged where it exceeds this many sigma of smoothed noise
 MERGE_GAP_S = 0.05           # flagged stretches closer than this are one window
-EVIDENCE_MIN = 10.0          # BIC units: "very strong" evidence (Kass & Raftery) to add physics
+EVIDENCE_MIN = 10.0          # BIC units: "very strong" evidence (Kass & Raftery) to add physics ...
+MODEL_FORM_EVIDENCE = 102.6  # ... or more: the most evidence any effect of the library gained on a
+                             # no-effect recording of a rig that differs from the twin in form (what a
+                             # difference of form alone buys): `python -m twin.diagnosis.allowance
+                             # --diagnoses-only --seeds 10` (train stepped,daq; bench_base, seeds
+                             # 7000-7009, the allowance below in place): clutch_lag on stepped_2; the
+                             # 20 recordings' numbers are in docs/diagnosis.md
 PAIR_RELATIVE = 0.10         # a second effect must add this share of the first one's evidence too
 TIE_MARGIN = 2.0             # BIC units: candidates closer than this cannot be told apart
 UNEXPLAINED_SIGMA = 8.0      # a window of the best model's residual above this ...
@@ -39,9 +45,9 @@ EVENT_TAIL_S = EVENT_SEGMENTS_S[0]
 # (train stepped,daq; bench_base, no effect, seeds 7000-7002; the largest over the six
 # recordings, all of it the stepped rig's; docs/diagnosis.md gives every recording's numbers).
 EVENT_ALLOWANCE: dict[str, tuple[float, ...]] = {
-    "input_speed_rpm": (11.65, 5.18, 3.96, 2.21),
-    "output_speed_rpm": (1.46, 0.56, 0.0, 0.0),
-    "input_torque_Nm": (17.22, 11.72, 6.88, 3.62),
+    "input_speed_rpm": (13.24, 4.66, 3.59, 2.03),
+    "output_speed_rpm": (1.8, 0.56, 0.0, 0.0),
+    "input_torque_Nm": (20.86, 13.99, 7.68, 3.68),
 }
 BATCH_SIZES = (10, 20, 50, 100, 200)   # samples; 10 ms to 0.2 s at 1 kHz
 
@@ -52,3 +58,6 @@ SIGNIFICANCE_ALPHA = 0.01
 # A sampled controller's computation delay is chosen from the data within this many samples of the
 # documented one (twin.diagnosis.search.Diagnosis.choose_controller_delay).
 CONTROLLER_DELAY_SEARCH = 1
+
+# The evidence the first effect must gain over the calibrated twin to be named.
+EVIDENCE_NEEDED = max(EVIDENCE_MIN, MODEL_FORM_EVIDENCE)

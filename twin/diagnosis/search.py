@@ -50,6 +50,10 @@ class Diagnosis:
         self.max_nfev = max_nfev
         self.ev = Evaluator(self.exp, self.layout, jobs=jobs)
         self.tau: dict | None = None
+        # each sample's weight in every fit: 1 / sqrt(tau) of its channel once the noise structure
+        # is known (set_noise), so that the fits minimise the chi-square the evidence is scored on
+        self.weight = np.ones(len(self.exp.channels) * len(self.exp.recording.time_s))
+        self.weighted = False
         self.noise: dict | None = None             # channel -> ArNoise, from set_noise
         self.J_cal: np.ndarray | None = None
         self.x_cal: np.ndarray | None = None
@@ -78,6 +82,19 @@ class Diagnosis:
         batch means (what the evidence is deflated by), and its AR model (reported)."""
         self.noise = noise_models(self.exp, r)
         self.tau = channel_tau(self.exp, r)
+        n = len(self.exp.recording.time_s)
+        self.weight = np.concatenate([np.full(n, 1.0 / math.sqrt(self.tau[c])) for c in self.exp.channels])
+        self.weighted = True
+
+    def cost(self, fit: Fit) -> float:
+        """What every fit minimises: the chi-square of the residual, each channel's divided by its
+        autocorrelation time (the effective chi-square of the evidence), plus every prior."""
+        rw = fit.residual * self.weight
+        return float(rw @ rw + fit.prior @ fit.prior + fit.sensor_prior @ fit.sensor_prior)
+
+    def _cost(self, r: np.ndarray, prior: np.ndarray) -> float:
+        rw = r * self.weight
+        return float(rw @ rw + prior @ prior)
 
     def set_event_allowance(self, segments: list[list[tuple[float, float]]], amplitude: dict) -> None:
         """Inflate each channel's noise sigma to sigma sqrt(1 + A_j^2) inside segment j of every
@@ -179,7 +196,7 @@ class Diagnosis:
             return self.ev.many(self._tasks(effs, [p[nz:] for p in points], names))
 
         def res_of(p, sim):
-            return np.concatenate([residuals(self.exp, sim, self.sigma_t), self._prior(p[nz:], names)])
+            return np.concatenate([residuals(self.exp, sim, self.sigma_t) * self.weight, self._prior(p[nz:], names)])
 
         cache = {}
 
@@ -220,18 +237,30 @@ class Diagnosis:
         finally:
             self.max_nfev = nfev
         n = len(self.exp.channels) * len(self.exp.recording.time_s)
-        self.J_cal = np.asarray(sol.jac)[:n]   # d(normalized residual) / d(x), at x_cal
-        x, r, prior = sol.x, sol.fun[:n], sol.fun[n:]
-        # Gauss-Newton steps through the same Jacobian, each re-simulated and kept only if better:
-        # the calibration must be converged as far as the candidates' linear re-adjustment can
-        # take it, or a candidate would gain evidence from the calibration instead of its physics
+        w = self.weight[:, None]
+        self.J_cal = np.asarray(sol.jac)[:n] / w   # d(normalized residual) / d(x), at x_cal
+        x, r, prior = sol.x, sol.fun[:n] / self.weight, sol.fun[n:]
+        return self._converge(x, r, prior)
+
+    def reweight(self, cal: Fit) -> Fit:
+        """The calibration re-converged, through its Jacobian, under the weights of the noise
+        structure now known (set_noise): every later fit minimises the evidence's chi-square, so
+        the calibration they are compared with must too."""
+        x = cal.x_nuis
+        (sim,) = self.ev.many(self._tasks([[]], [x]))
+        return self._converge(x, residuals(self.exp, sim, self.sigma_t), self._prior(x))
+
+    def _converge(self, x, r, prior) -> Fit:
+        # Gauss-Newton steps through the calibration's Jacobian, each re-simulated and kept only if
+        # better: the calibration must be converged as far as the candidates' linear re-adjustment
+        # can take it, or a candidate would gain evidence from the calibration instead of its physics
         for _ in range(CALIBRATION_GN_STEPS):
             self.x_cal = x
             _, _, x_try = self._project(r, [])
             (sim,) = self.ev.many(self._tasks([[]], [x_try]))
             r_try = residuals(self.exp, sim, self.sigma_t)
             p_try = self._prior(x_try)
-            if float(r_try @ r_try + p_try @ p_try) >= float(r @ r + prior @ prior) - 1e-6:
+            if self._cost(r_try, p_try) >= self._cost(r, prior) - 1e-6:
                 break
             x, r, prior = x_try, r_try, p_try
         self.x_cal = x
@@ -256,8 +285,8 @@ class Diagnosis:
             return r_sim, np.zeros(0), x
         J = self.J_cal[:, keep]
         sig = np.array([self.nuis.sigma[i] for i in keep])
-        A = np.vstack([J, np.diag(1 / sig)])
-        b = np.concatenate([r_sim, x[keep] / sig])
+        A = np.vstack([J * self.weight[:, None], np.diag(1 / sig)])
+        b = np.concatenate([r_sim * self.weight, x[keep] / sig])
         # within the calibration's bounds: a linear step must not take a parameter where the twin
         # would never be simulated (a negative damping, a capacity of zero)
         step = lsq_linear(A, -b, bounds=(-NUISANCE_BOUND - x[keep], NUISANCE_BOUND - x[keep]), method="bvls")
@@ -298,7 +327,7 @@ class Diagnosis:
             sims = self.ev.many(self._tasks([effects_fn(p) for p in todo], [x_sim] * len(todo)))
             for p, sim in zip(todo, sims):
                 r, prior, _ = self._project(residuals(self.exp, sim, self.sigma_t), taken)
-                cache[tuple(np.round(p, 12))] = np.concatenate([r, prior])
+                cache[tuple(np.round(p, 12))] = np.concatenate([r * self.weight, prior])
             return [cache[tuple(np.round(p, 12))] for p in points]
 
         def fun(z):
@@ -321,11 +350,12 @@ class Diagnosis:
         (sim,) = self.ev.many(self._tasks([effects], [x_sim], fine=True))
         r_sensed, sp, fits = self.sensed(sim)
         r, prior, x = self._project(r_sensed, taken)
-        # parameter uncertainty: Gauss-Newton covariance, inflated by the autocorrelation time
+        # parameter uncertainty: Gauss-Newton covariance of the weighted residual (each channel's
+        # chi-square deflated by its autocorrelation time; unweighted, inflated by the largest)
         std = {}
         try:
             J = np.asarray(sol.jac)[:n]
-            cov = np.linalg.pinv(J.T @ J) * max(self.tau.values())
+            cov = np.linalg.pinv(J.T @ J) * (1.0 if self.weighted else max(self.tau.values()))
             for j, (i, name) in enumerate(free):
                 p = EFFECTS[variants_[i][0]].param(name)
                 sd = math.sqrt(max(cov[j, j], 0.0))
@@ -357,7 +387,7 @@ class Diagnosis:
         out = []
         for (eid, opts, vals, _, taken), sim in zip(jobs, sims):
             r, prior, _ = self._project(residuals(self.exp, sim, self.sigma_t), taken)
-            out.append((float(r @ r + prior @ prior), eid, opts, vals))
+            out.append((self._cost(r, prior), eid, opts, vals))
         return out
 
     def polish(self, fit: Fit) -> Fit:
@@ -386,10 +416,11 @@ class Diagnosis:
         (sim,) = self.ev.many(self._tasks([effects], [x], fine=True))
         r, sp, fits = self.sensed(sim)
         new = Fit(fit.label, effects, free, x, r, sol.fun[n:], dict(fit.param_std), sensor=fits, sensor_prior=sp)
-        return new if new.cost() < fit.cost() else fit
+        return new if self.cost(new) < self.cost(fit) else fit
 
     def drop_one(self, fit: Fit) -> list[float]:
-        """Chi-square of a multi-effect fit with each effect removed in turn (others unchanged)."""
+        """Cost (:meth:`cost`, without the sensors' priors) of a multi-effect fit with each effect
+        removed in turn (others unchanged)."""
         out = []
         for k in range(len(fit.effects)):
             rest = [e for j, e in enumerate(fit.effects) if j != k]
@@ -397,5 +428,5 @@ class Diagnosis:
             taken = self._taken(variants_)
             (sim,) = self.ev.many(self._tasks([rest], [self._x_for_sim(taken)]))
             r, prior, _ = self._project(residuals(self.exp, sim, self.sigma_t), taken)
-            out.append(float(r @ r + prior @ prior))
+            out.append(self._cost(r, prior))
         return out

@@ -19,8 +19,10 @@ The steps (docs/diagnosis.md, "The method"):
    them. Models are compared by a BIC on the *effective* number of samples: residuals are
    autocorrelated, so both the chi-square and the sample count are divided by the residual's
    integrated autocorrelation time, by batch means (a white-noise BIC over 1 kHz samples
-   overstates the evidence by that factor).
-6. **Verdict.** ``none`` if no effect gains ``EVIDENCE_MIN``; a pair if it gains that much over the
+   overstates the evidence by that factor). Every fit, the calibration's included once the
+   residual's structure is known, minimises that same deflated chi-square plus the priors.
+6. **Verdict.** ``none`` if no effect gains ``EVIDENCE_NEEDED`` (``EVIDENCE_MIN``, or what a difference
+   of form alone bought on rigs of other form, if more); a pair if it gains ``EVIDENCE_MIN`` over the
    best single; ``unexplained`` if the best model still leaves structured residual; and a warning
    when the runner-up is within ``TIE_MARGIN``.
 """
@@ -50,6 +52,7 @@ from twin.diagnosis.result import (
 from twin.diagnosis.rules import (
     EVENT_ALLOWANCE,
     EVIDENCE_MIN,
+    EVIDENCE_NEEDED,
     LOCATE_WINDOW_S,
     NUISANCE_BOUND,
     PAIR_RELATIVE,
@@ -152,6 +155,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         # noise structure: the AR model of the calibrated twin's residual, refined below with the
         # best model's (the whitest plausible residual)
         dg.set_noise(cal.residual)
+        cal = dg.reweight(cal)   # from here every fit minimises the evidence's chi-square
         stages.update(1, done="calibration", simulations=dg.ev.count)
         screened = sorted(dg.screen(), key=lambda s: s[0])
         stages.update(1, done="screening", simulations=dg.ev.count)
@@ -167,11 +171,11 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         singles = fits[1:]
         stages.update(1, done="refits", simulations=dg.ev.count)
         # the best single, polished jointly with the whole calibration
-        best0 = min(singles, key=lambda f: f.cost())
+        best0 = min(singles, key=dg.cost)
         polished = dg.polish(best0)
         fits[fits.index(best0)] = polished
         singles = fits[1:]
-        singles_sorted = sorted(singles, key=lambda f: f.cost())
+        singles_sorted = sorted(singles, key=dg.cost)
         stages.update(1, done="polish", simulations=dg.ev.count)
         # pairs only where the best single still leaves a located mismatch
         leftover = [w for w in locate(exp, polished.residual) if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S]
@@ -185,7 +189,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                                                    (fb.effects[0].id, dict(fb.effects[0].options))],
                                                   [dict(fa.effects[0].values), dict(fb.effects[0].values)]))
         if pair_fits:
-            bp = min(pair_fits, key=lambda f: f.cost())
+            bp = min(pair_fits, key=dg.cost)
             pair_fits[pair_fits.index(bp)] = dg.polish(bp)
         fits += pair_fits
         stages.update(1, done="pairs", simulations=dg.ev.count)
@@ -202,16 +206,15 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
 
         chosen = cal
         evidence_min = EVIDENCE_MIN
-        if best_single is not None and base_score - best_single.stats.bic_eff >= evidence_min:
+        if best_single is not None and base_score - best_single.stats.bic_eff >= EVIDENCE_NEEDED:
             chosen = best_single
             single_gain = base_score - best_single.stats.bic_eff
             if best_pair is not None and best_single.stats.bic_eff - best_pair.stats.bic_eff >= max(
                     evidence_min, PAIR_RELATIVE * single_gain):
                 # each effect of the pair must earn its place: removing it must cost the evidence
-                per_dof = best_pair.stats.bic_eff - best_pair.stats.chi2   # k ln(N_eff) and tau factors
-                ratio = (best_pair.stats.bic_eff - per_dof) / max(best_pair.stats.chi2, 1e-12)
+                kept = dg.cost(best_pair) - float(best_pair.sensor_prior @ best_pair.sensor_prior)
                 drops = dg.drop_one(best_pair)
-                if all((d - best_pair.stats.chi2) * ratio >= evidence_min for d in drops):
+                if all(d - kept >= evidence_min for d in drops):
                     chosen = best_pair
         # what the chosen model leaves: structured residual (a window above UNEXPLAINED_SIGMA, lasting
         # UNEXPLAINED_MIN_S, keeping more than UNEXPLAINED_FRACTION of the nominal twin's peak there),
@@ -285,6 +288,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         parts.update(residual_level={"reduced_chi2": reduced_chi2,
                                      "whitened_peak_sigma": float(smoothed.max()) if smoothed.size else 0.0,
                                      "significance_sigma": level, "engagements_s": [list(e) for e in engagements],
+                                     "evidence_needed": EVIDENCE_NEEDED,
                                      "engagement_segments_s": [[list(e) for e in seg] for seg in segments],
                                      "event_allowance_sigma": {c: list(a) if not isinstance(a, (int, float)) else [a]
                                                                for c, a in allowance.items()}},
