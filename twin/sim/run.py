@@ -18,6 +18,7 @@ each clutch's torque.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import replace
 
@@ -33,6 +34,7 @@ from twin.sim.clutch_report import clutch_events, energy_check, run_warnings
 from twin.sim.clutches import ClutchBank
 from twin.sim.control import SampledPI
 from twin.sim.drive import SpeedSync, road_load, shaft_positions
+from twin.sim.fastpath import FastPath
 from twin.sim.faults import CHECK_EVERY, check_warnings, quiet_mujoco
 from twin.sim.spec import RunResult, RunSpec, ShiftRecord, StateEvent
 
@@ -147,8 +149,10 @@ def _steps(t: float, h: float) -> int:
     return int(math.ceil(t / h - 1e-9))
 
 
-def run(spec: RunSpec, *, progress=None) -> RunResult:
-    """Run ``spec``; ``progress`` (:mod:`twin.progress`) is told the simulated time as it passes."""
+def run(spec: RunSpec, *, progress=None, fast_path: bool = True) -> RunResult:
+    """Run ``spec``; ``progress`` (:mod:`twin.progress`) is told the simulated time as it passes.
+    ``fast_path``: event-free stretches run inside MuJoCo (:mod:`twin.sim.fastpath`, the same
+    steps); False takes every step in the Python loop."""
     layout = spec.layout
     if spec.controller.kd != 0:
         raise ValueError("controller.kd: the twin's controller is PI; expected kd = 0")
@@ -162,7 +166,7 @@ def run(spec: RunSpec, *, progress=None) -> RunResult:
         warned = d.warning.number          # a view: any MuJoCo warning shows here at once
         with progress_of(progress).task("simulated", total=float(spec.duration_s), unit="s") as task:
             try:
-                return _run(spec, reduced, model, plant, d, warned, task)
+                return _run(spec, reduced, model, plant, d, warned, task, fast_path)
             except mujoco.FatalError as exc:
                 raise TwinRunError(f"MuJoCo error at t = {d.time:.6f} s: {_first_line(exc)}; the run was stopped") from None
 
@@ -180,7 +184,7 @@ def drive_controls(spec: RunSpec, n_steps: int) -> np.ndarray | None:
     return u
 
 
-def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
+def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
     layout, h = spec.layout, spec.timestep_s
     clean = warned.tobytes()           # comparing bytes costs 0.15 us a step, warned.any() 0.75 us
     n_steps = int(round(spec.duration_s / h))
@@ -238,10 +242,21 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
             held[0] = u
         d.ctrl[plant.act_drive] = held[0] + extra   # a shift's torque intervention on top
 
+    t = np.arange(n_steps + 1) * h
+    nv, nu = model.nv, model.nu
+    n_sh = len(layout.shafts)
+    rec = {"qvel": np.empty((n_steps + 1, nv)), "frc_act": np.empty((n_steps, nv)), "frc_pas": np.empty((n_steps, nv)),
+           "frc_app": np.empty((n_steps, nv)), "act_force": np.empty((n_steps, nu)),
+           "lock": np.zeros((n_steps, len(layout.clutches))),
+           "twist": np.empty((n_steps, n_sh)), "twist_rate": np.empty((n_steps, n_sh))}
+    qvel_all, frc_act, frc_pas, frc_app, act_force, lock_all, twist, twist_rate = rec.values()
+    # the loop's own per-step work (a sampled PI, a ripple, a road load) keeps every step in Python
+    fast = FastPath(model, d, plant, rec, drive_u) if fast_path and pi is None and not ripple and road is None else None
+
     n_pre = int(round(spec.preroll_s / h))
     if drive_u is not None and n_pre:
         d.ctrl[plant.act_drive] = drive_u[0]
-    for k in range(n_pre):
+    for k in range(0 if fast is not None and fast.preroll(n_pre) else n_pre):
         if pi is not None:
             control(k - n_pre)
         apply_ripple()
@@ -253,13 +268,6 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
         if (k + 1) % CHECK_EVERY == 0:
             _check(d, plant, k + 1 - n_pre, h)
 
-    t = np.arange(n_steps + 1) * h
-    nv, nu = model.nv, model.nu
-    qvel_all = np.empty((n_steps + 1, nv))
-    frc_act = np.empty((n_steps, nv))
-    frc_pas = np.empty((n_steps, nv))
-    frc_app = np.empty((n_steps, nv))
-    act_force = np.empty((n_steps, nu))
     qvel_all[0] = d.qvel
 
     shift_steps = {}
@@ -272,11 +280,12 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
     gear = spec.initial_gear
     segments = [(0, gear)]
     records: list[ShiftRecord] = []
-    lock_all = np.zeros((n_steps, len(layout.clutches)))
-    n_sh = len(layout.shafts)
-    twist, twist_rate = np.empty((n_steps, n_sh)), np.empty((n_steps, n_sh))
+    marks = sorted(set(shift_steps) | set(event_steps)) + [n_steps]   # where a stretch in MuJoCo ends
+    reported = 0   # steps told to the progress task
 
-    for k in range(n_steps):
+    k = -1
+    while k + 1 < n_steps:
+        k += 1
         cmd = shift_steps.get(k)
         if cmd is not None:
             before, after = set(layout.gears[gear]), set(layout.gears[cmd.to])
@@ -302,6 +311,14 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
             event_log.append((k, ev.label, v_before, v_after))
             bank.state_changed()
 
+        if fast is not None and (sync is None or sync.active is None):
+            done = fast.stretch(k, marks[bisect.bisect_right(marks, k)], bank)
+            if done:
+                k += done - 1
+                _check(d, plant, k + 1, h)
+                task.update(h * (k + 1 - reported))
+                reported = k + 1
+                continue
         if pi is not None:
             control(k, 0.0 if drive_u is None else float(drive_u[k]))
         elif sync is not None and sync.active is not None:
@@ -340,7 +357,8 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
                     bank.near_capacity(k, i, float(lk[i]))
         if (k + 1) % CHECK_EVERY == 0 or k + 1 == n_steps:
             _check(d, plant, k + 1, h)
-            task.update(h * (CHECK_EVERY if (k + 1) % CHECK_EVERY == 0 else (k + 1) % CHECK_EVERY))
+            task.update(h * (k + 1 - reported))
+            reported = k + 1
 
     dof = plant.dof
     qvel = qvel_all[:, dof]
@@ -366,4 +384,6 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
                      warnings=run_warnings(events, energy, spec.duration_s),
                      road_load_torque=None if road is None else act_force[:, road.act].copy(),
                      shaft_torque=shaft_torque, shaft_twist=shaft_twist,
-                     drive_sync=[] if sync is None else [tuple(sp) for sp in sync.spans])
+                     drive_sync=[] if sync is None else [tuple(sp) for sp in sync.spans],
+                     fast_path=dict(fast.stats) if fast is not None else {"steps": 0, "off": "not requested"
+                                                                           if not fast_path else "per-step Python work"})
