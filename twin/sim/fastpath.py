@@ -26,16 +26,19 @@ rebuilt (:func:`twin.sim.forces.unsupported`), and ``run(..., fast_path=False)``
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 from mujoco import rollout
 
 from twin.model.mjcompat import full_mass_matrix
-from twin.sim.clutches import LOCKED, SLIPPING, WAITING
+from twin.sim.clutches import LOCKED, SLIPPING, WAITING, WATCH_FRACTION
 from twin.sim.forces import LockForces, StepForces, unsupported
 
 PIECE = 20_000   # steps per rollout call: bounds the state buffer (a few MB), costs ~30 us a call
 SLIP_PIECE = 64   # the least steps per call while a clutch slips
+WATCHED_PIECE = 1024   # the first call's steps while a breakable lock is held (then from how fast its force moves)
 _FP = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _INT = mujoco.mjtState.mjSTATE_INTEGRATION
 _USER = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED | mujoco.mjtState.mjSTATE_EQ_ACTIVE)
@@ -52,8 +55,9 @@ class FastPath:
     def __init__(self, model: mujoco.MjModel, d: mujoco.MjData, plant, rec: dict, drive_u: np.ndarray | None):
         self.m, self.d, self.p, self.rec, self.drive_u = model, d, plant, rec, drive_u
         self.h = model.opt.timestep
-        self.stats = {"steps": 0, "stretches": 0, "redone": 0, "off": unsupported(model)}
+        self.stats = {"steps": 0, "stretches": 0, "redone": 0, "slip_cuts": 0, "capacity_cuts": 0, "off": unsupported(model)}
         self.hold = -1            # steps before this one are taken in Python
+        self.ahead = PIECE        # steps of the next piece of a stretch
         if self.stats["off"] is not None:
             return
         nq, nv, na = model.nq, model.nv, model.na
@@ -137,10 +141,14 @@ class FastPath:
     def stretch(self, k0: int, k_end: int, bank) -> int:
         """Steps k0 .. k_end - 1 inside MuJoCo, recorded into the run's arrays; returns how many were
         taken (0: step k0 is the loop's). ``d`` is left at the start of step k0 + returned."""
-        if not self.on or k0 < self.hold or k_end <= k0:
+        if not self.on or k0 < self.hold:
             return 0
-        slips = slipping(bank, k0)
-        if slips is None:
+        q = quiet(bank, k0)
+        if q is None:
+            return 0
+        if q.stop is not None:
+            k_end = min(k_end, q.stop)
+        if k_end <= k0:
             return 0
         locks = self._lock_forces(bank)
         if locks is None:
@@ -149,16 +157,18 @@ class FastPath:
             self.hold = k_end
             return 0
         k = k0
+        self.ahead = WATCHED_PIECE if q.watched or q.one_way or bank.limits else PIECE
         while k < k_end:
-            n = min(PIECE, k_end - k) if not slips else min(k_end - k, self._slip_piece(bank, slips))
+            n = min(k_end - k, self._slip_piece(bank, q.slips) if q.slips else self.ahead)
             mujoco.mj_getState(self.m, self.d, self.saved, _INT)
-            ok, cut = self._piece(k, n, bank, locks, slips)
+            ok, cut = self._piece(k, n, bank, locks, q)
             if not ok:   # taken again in Python from this piece's start
                 self._restore()
                 self.stats["redone"] += 1
                 self.hold = k_end
                 break
-            if cut is not None:   # the loop takes step cut: a lock near its capacity, a slip reaching zero
+            if cut is not None:   # the loop takes step cut (MuJoCo rolled again up to it)
+                self.rec["lock"][cut:k + n] = 0.0   # the loop fills only the rows of closed locks
                 self._restore()
                 if cut > k:
                     self._roll(cut - k, self._controls(k, cut - k), None)
@@ -166,18 +176,15 @@ class FastPath:
                 k = cut
                 break
             k += n
-        self._count(k - k0)
-        return k - k0
-
-    def _count(self, n: int) -> None:
-        if n:
-            self.stats["steps"] += n
+        if k > k0:
+            self.stats["steps"] += k - k0
             self.stats["stretches"] += 1
+        return k - k0
 
     def _slip_piece(self, bank, slips: list[int]) -> int:
         """Steps to roll while clutches slip: 90% of the steps the last step's deceleration of the
         slips would take to bring the first to zero (so that pieces shrink towards the step it does
-        and a piece that passes it, cut and rolled again up to it, is short); SLIP_PIECE x 4 while
+        and a piece that passes it, cut and rolled again up to it, is short); 4 x SLIP_PIECE while
         no slip decelerates."""
         d, left = self.d, float("inf")
         for i in slips:
@@ -186,9 +193,9 @@ class FastPath:
                 left = min(left, bank.sigma[i] * bank.slip(i) / rate)
         return 4 * SLIP_PIECE if left == float("inf") else int(min(PIECE, max(SLIP_PIECE, 0.9 * left)))
 
-    def _piece(self, k: int, n: int, bank, locks: LockForces, slips: list[int]) -> tuple[bool, int | None]:
+    def _piece(self, k: int, n: int, bank, locks: LockForces, q: "Quiet") -> tuple[bool, int | None]:
         """Steps k .. k + n - 1: (whether they ran clean and their rebuilt forces agree with MuJoCo's,
-        the first step the loop must take: a lock's force near its watch level, a slip reaching zero)."""
+        the first step the bank acts in, which the loop must take, or None)."""
         d, rec, f, m = self.d, self.rec, self.forces, self.m
         end = k + n
         qpos, qvel, act = np.empty((n, m.nq)), np.empty((n + 1, m.nv)), np.empty((n + 1, m.na))
@@ -221,19 +228,43 @@ class FastPath:
         if len(sq):
             rec["twist"][k:end] = qpos[:, sq[:, 0]] - qpos[:, sq[:, 1]]
             rec["twist_rate"][k:end] = qvel[:-1, sd[:, 0]] - qvel[:-1, sd[:, 1]]
-        first = []
-        for i in slips:   # the step in which a slip reaches zero (the bank stops it there)
+        return True, self._first_action(k, n, bank, q, qvel)
+
+    def _first_action(self, k: int, n: int, bank, q: "Quiet", qvel: np.ndarray) -> int | None:
+        """The first step of steps k .. k + n - 1 in which the bank would act: a slip reaches zero
+        (it is stopped there), a watched lock's force passes its static capacity (it breaks away) or
+        falls to its watch level (it is no longer watched), an unwatched one's rises to it (it is
+        watched), a one-way clutch's lock force turns negative (it frees). Forces within the
+        rebuild's precision of a level count as there: the loop decides."""
+        first = [n]
+        for i in q.slips:
             ahead = np.flatnonzero((qvel[1:, bank.slip_dofs[i]] @ bank.slip_coefs[i]) * bank.sigma[i] <= 0.0)
-            if ahead.size:
-                first.append(int(ahead[0]))
-        if bank.limits:
-            full = rec["lock"][k:end]
-            tol = self._lock_tol(qvel, full)
-            for i, level in bank.limits:   # a margin of the rebuild's precision: the loop decides exactly
-                over = np.flatnonzero(np.abs(full[:, i]) > level - tol)
-                if over.size:
-                    first.append(int(over[0]))
-        return True, (k + min(first) if first else None)
+            first.append(int(ahead[0]) if ahead.size else n)
+        slip_at = min(first)
+        if q.watched or bank.limits or q.one_way:
+            signed = self.rec["lock"][k:k + n]
+            lock = np.abs(signed)
+            tol = self._lock_tol(qvel, lock)
+            room = []   # (distance to the nearest level, fastest change in a step) of each lock
+            for i in q.one_way:
+                first.append(_first(signed[:, i] < tol, n))
+                room.append((signed[:, i].min(), np.abs(np.diff(signed[:, i])).max(initial=0.0)))
+            for i, level in bank.limits:
+                first.append(_first(lock[:, i] > level - tol, n))
+                room.append((level - lock[:, i].max(), np.abs(np.diff(lock[:, i])).max(initial=0.0)))
+            for i in q.watched:
+                static = bank.static(i, k)
+                first.append(_first((lock[:, i] > static - tol) | (lock[:, i] <= WATCH_FRACTION * static + tol), n))
+                room.append((min(static - lock[:, i].max(), lock[:, i].min() - WATCH_FRACTION * static),
+                             np.abs(np.diff(lock[:, i])).max(initial=0.0)))
+            # the next piece: half the steps the fastest change would take to reach a level
+            steps = min((gap / rate if rate > 0 else PIECE) for gap, rate in room)
+            self.ahead = int(min(PIECE, max(SLIP_PIECE, 0.5 * steps)))
+        at = min(first)
+        if at == n:
+            return None
+        self.stats["slip_cuts" if at == slip_at else "capacity_cuts"] += 1
+        return k + at
 
     def _lock_tol(self, qvel: np.ndarray, lock: np.ndarray) -> float:
         eps = np.finfo(float).eps
@@ -260,24 +291,54 @@ class FastPath:
         return ok
 
 
-def slipping(bank, k: int) -> list[int] | None:
-    """The clutches slipping at a constant torque, if they are all that keeps the bank busy at step
-    k: nothing of the bank then acts until a slip reaches zero (the step the bank stops it in). An
-    idle bank: []. None otherwise (anything else the bank does at every step: a watched lock, a
-    waiting dog or one-way clutch, a capacity profile or friction curve, a filtered torque, a probe,
-    a pending engagement, a torque intervention's edge, rows to find, a slip at or past zero)."""
+def _first(mask: np.ndarray, n: int) -> int:
+    at = np.flatnonzero(mask)
+    return int(at[0]) if at.size else n
+
+
+@dataclass(frozen=True)
+class Quiet:
+    """What the bank waits for in a stretch: its clutches slipping at a constant torque (until a
+    slip reaches zero), its watched locks (until one's force leaves (watch level, capacity]), its
+    locked one-way clutches (until one's lock force turns negative), and the step before which a
+    probe, a delayed engagement or an intervention's edge is due."""
+
+    slips: list[int]
+    watched: list[int]
+    one_way: list[int]
+    stop: int | None
+
+
+def quiet(bank, k: int) -> Quiet | None:
+    """The bank at step k, if all it does at each step until something it waits for (:class:`Quiet`)
+    changes nothing; None if it acts at every step (a capacity profile or friction curve, a
+    filtered torque, a waiting dog or one-way clutch, a locked one-way clutch, a torque scaled for a
+    part step, rows to find, a slip at or past zero, or just busy for a step)."""
     if not bank.busy:
-        return []
-    if bank.rows_stale or bank.watched or bank.probes or bank.pending or bank.edges or bank.first_part \
-            or bank.offramp or bank.curve is not None:
+        return Quiet([], [], [], None)
+    if bank.rows_stale or bank.first_part or bank.offramp or bank.curve is not None:
         return None
-    out = []
+    slips, one_way = [], []
     for i, mode in enumerate(bank.mode):
-        if mode == WAITING or (mode == LOCKED and bank.kind[i] == "one_way"):
+        if mode == WAITING:
             return None
+        if mode == LOCKED and bank.kind[i] == "one_way":   # frees when its lock force turns negative
+            if bank.rows[i] < 0 or bank.d.efc_force[bank.rows[i]] < 0.0:
+                return None
+            one_way.append(i)
         if mode == SLIPPING:
             if bank.profile[i] is not None or bank.actadr[i] >= 0 or bank.capacity(i, k) <= 0 \
                     or bank.slip(i) * bank.sigma[i] <= 0.0:
                 return None
-            out.append(i)
-    return out or None
+            slips.append(i)
+    watched = sorted(bank.watched)
+    for i in watched:   # a lock the next step unwatches (or breaks) is the loop's
+        if bank.mode[i] != LOCKED or not bank.breakable[i] or bank.profile[i] is not None or bank.rows[i] < 0:
+            return None
+        force, static = abs(float(bank.d.efc_force[bank.rows[i]])), bank.static(i, k)
+        if not WATCH_FRACTION * static < force <= static:
+            return None
+    due = [p - 1 for p in bank.probes] + list(bank.pending) + list(bank.edges)   # after_step(p - 1) probes p
+    if not (slips or watched or one_way or due):
+        return None
+    return Quiet(slips, watched, one_way, min(due) if due else None)

@@ -280,7 +280,7 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
     gear = spec.initial_gear
     segments = [(0, gear)]
     records: list[ShiftRecord] = []
-    marks = sorted(set(shift_steps) | set(event_steps)) + [n_steps]   # where a stretch in MuJoCo ends
+    marks = sorted(s for s in set(shift_steps) | set(event_steps) if s < n_steps) + [n_steps]   # stretches end there
     reported = 0   # steps told to the progress task
 
     k = -1
