@@ -95,7 +95,10 @@ class FastPath:
         return c
 
     def _restore(self) -> None:
+        """Back to the saved state, with no warning counted (rollout leaves its own counts)."""
         mujoco.mj_setState(self.m, self.d, self.saved, _INT)
+        self.d.warning.number[:] = 0
+        self.d.warning.lastinfo[:] = 0
 
     def _clean(self, states: np.ndarray) -> bool:
         """No MuJoCo warning in the piece (rollout clears the counters first) and a finite state."""
