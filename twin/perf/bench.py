@@ -4,8 +4,10 @@
     compiled model (:func:`twin.sim.compile_model` of the paper scenario's spec) stepped with
     constant controls (the PI set speed, the load torque) for the same number of steps from the
     same initial state (rest, initial gear's lock closed). The twin's cost is the wall time of
-    :func:`twin.sim.run` over its steps: the Python loop around ``mj_step`` (shift logic, fault
-    checks, ripple hook) and the per-step recording of velocities, forces and lock forces.
+    :func:`twin.sim.run` over its steps: its setup, the Python loop at the steps where something
+    happens (shift logic, clutch events, fault checks), the stretches between them inside MuJoCo
+    (:mod:`twin.sim.fastpath`) with the recording of velocities, forces and lock forces rebuilt
+    from their states, and the run's clutch report and energy check.
 (b) The paper scenario's real-time factor: simulated seconds over the wall seconds of
     :func:`twin.sim.run` (the physics and its recording); beside it, the same for the whole
     ``twin run`` path (parse with :func:`twin.io.scenario.load_scenario`, then

@@ -1,27 +1,37 @@
-"""Event-free stretches of a run stepped inside MuJoCo (:func:`mujoco.rollout`), not in Python.
+"""Stretches of a run stepped inside MuJoCo (:class:`mujoco.rollout.Rollout`), not in Python.
 
-Between events nothing in the run's loop (:func:`twin.sim.run.run`) depends on the state: the PI
-speed controller is MuJoCo's own (actuators ``motor_p``, ``motor_i``), the load a constant control,
-a replayed drive torque and a shift's torque intervention open-loop controls known in advance, and
-the clutches need Python only while the bank is busy (slipping, waiting, engaging, watched near
-capacity, just changed). Such a stretch, from a step at which none of that holds to the next shift
-command or state event (or the end), runs as one :class:`mujoco.rollout.Rollout` on the calling
-thread (pieces of at most ``PIECE`` steps), from the run's own ``MjData`` with its controls, applied
-forces and active locks, and its solver's warm start: the same ``mj_step`` calls the loop makes, so
-the same states. What the loop records of each step is rebuilt from the states
-(:mod:`twin.sim.forces`) and compared, at each piece's last step, with what MuJoCo left in
-``MjData``; the fast path stops for the run (and the piece is taken again in Python) if they
-differ by more than rounding.
+The run's loop (:func:`twin.sim.run.run`) does Python work at a step only when something happens
+there. The PI speed controller is MuJoCo's own (actuators ``motor_p``, ``motor_i``), the load a
+constant control, a replayed drive torque and a shift's torque intervention open-loop controls
+known in advance. The clutch bank (:mod:`twin.sim.clutches`) acts at a step only when a shift
+command, a state event, a delayed engagement, an intervention's edge or an energy probe is due,
+or when the state crosses a level: a slipping clutch's slip reaches zero (it is stopped and
+locked), a held breakable lock's force rises to its watch level (it is watched), a watched one's
+passes its static capacity (it breaks away) or falls below the watch level, a locked one-way
+clutch's force turns negative (it frees). Between those steps it changes nothing (:func:`quiet`).
 
-A stretch is taken again step by step in Python from its saved start when it would hide anything
-the loop acts on: a breakable lock's force passing its watch level (``bank.limits``; MuJoCo is
-stepped natively up to that step, and the loop takes that step and calls ``near_capacity``), a
-MuJoCo warning or a non-finite state (the loop then stops with its own message at that step), or
-a lock whose force the motion does not determine (a redundant lock, as in a tie-up).
+Such a stretch runs as rollouts on the calling thread, from the run's own ``MjData`` with its
+controls, applied forces, active locks and solver warm start: the same ``mj_step`` calls from the
+same state as the loop's, so the same states to the last bit. What the loop records of every step
+is rebuilt from the states (:mod:`twin.sim.forces`): velocities and shaft twists are in them; the
+actuator, passive and applied forces are explicit functions of them; a lock's force is the
+constraint force M (v_k+1 - v_k) / h - f_k projected on that lock. At each piece's last step the
+rebuilt forces are compared with MuJoCo's own, still in ``MjData``; if they differ by more than
+rounding the piece is taken again in Python and the fast path is off for the rest of the run.
+
+The levels are found in the rebuilt states and forces, within the rebuild's precision: the
+stretch ends at the first step that reaches one, MuJoCo is rolled again from the piece's start up
+to it (so that ``MjData`` holds that step's start with its warm start), and the loop takes that
+step itself and decides. Pieces are short where a level is near (predicted from the slip's
+deceleration or the fastest change of a lock's force), long where none is. A piece that warns or
+goes non-finite is taken again by the loop from its start, which stops with its own message at
+its own step.
 
 It stays in Python: the sampled PI, a torque ripple, a vehicle's road load, a speed
-synchronisation (each reads the state at every step), models with features whose forces are not
-rebuilt (:func:`twin.sim.forces.unsupported`), and ``run(..., fast_path=False)``.
+synchronisation (each reads the state at every step), a capacity profile or friction curve (the
+slipping torque changes at every step), a filtered clutch torque, a waiting dog or one-way clutch,
+a redundant lock (its force is not determined by the motion), models with features whose forces
+are not rebuilt (:func:`twin.sim.forces.unsupported`), and ``run(..., fast_path=False)``.
 """
 
 from __future__ import annotations
@@ -101,8 +111,9 @@ class FastPath:
         self.d.warning.lastinfo[:] = 0
 
     def _clean(self, states: np.ndarray) -> bool:
-        """No MuJoCo warning in the piece (rollout clears the counters first) and a finite state."""
-        return not self.d.warning.number.any() and bool(np.isfinite(states[:, 1:]).all())
+        """No MuJoCo warning in the piece (rollout clears the counters first) and a finite state
+        (the time in the state is finite too)."""
+        return not self.d.warning.number.any() and bool(np.isfinite(states).all())
 
     def preroll(self, n: int) -> bool:
         """The preroll's n steps (nothing recorded) inside MuJoCo; False (state untouched) if they

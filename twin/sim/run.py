@@ -13,7 +13,9 @@ What each clutch does (break-away, stops that never reverse the slip, dog and on
 capacity profiles) is :mod:`twin.sim.clutches`; what they did and the energy check of every run,
 :mod:`twin.sim.clutch_report`. Everything the comparison needs is recorded at every step: joint
 velocities, the applied generalized forces (actuators, damping; what MuJoCo used in that step) and
-each clutch's torque.
+each clutch's torque. The loop takes in Python only the steps at which something happens; the
+stretches between them run inside MuJoCo, their records rebuilt from the states
+(:mod:`twin.sim.fastpath`; ``fast_path=False`` takes every step in the loop).
 """
 
 from __future__ import annotations
@@ -362,7 +364,9 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
 
     dof = plant.dof
     qvel = qvel_all[:, dof]
-    f_applied = (frc_act + frc_pas + frc_app)[:, dof]
+    f_all = frc_act + frc_pas
+    f_all += frc_app
+    f_applied = f_all[:, dof]
     lo, hi = ctrl.torque_range
     motor = np.clip(act_force[:, plant.act_p] + act_force[:, plant.act_i] + act_force[:, plant.act_drive], lo, hi)
     load = act_force[:, plant.act_load]
@@ -374,9 +378,12 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
     slip_torque = act_force[:, plant.act_clutch]
     clutch_total = lock_all + slip_torque
     clutch = {c.name: clutch_total[:, i] for i, c in enumerate(layout.clutches)}
-    slip = qvel @ np.array([reduced.clutch_row(c.name) for c in layout.clutches]).reshape(-1, qvel.shape[1]).T
+    # one matrix-vector product per clutch: a tall matrix product is threaded BLAS, slow on a busy machine
+    slip = np.empty((n_steps + 1, len(layout.clutches)))
+    for i, c in enumerate(layout.clutches):
+        slip[:, i] = qvel @ np.asarray(reduced.clutch_row(c.name), dtype=float)
     events = clutch_events(bank, slip, slip_torque, lock_all, n_steps)
-    energy = energy_check(bank, qvel_all, frc_act + frc_pas + frc_app, full_mass_matrix(model, d), slip, slip_torque)
+    energy = energy_check(bank, qvel_all, f_all, full_mass_matrix(model, d), slip, slip_torque)
 
     return RunResult(spec, reduced, model, t, qvel, f_applied, motor, load, clutch,
                      qvel_all[:, plant.drive_dof].copy(), qvel_all[:, plant.load_dof].copy(),
