@@ -110,7 +110,12 @@ def test_forces_that_disagree_with_mujoco_turn_the_fast_path_off(layout, monkeyp
     # and so is the rest of the run.
     spec = make_spec(layout, duration_s=0.1, shifts=[(0.05, "gear2")])
     passive = forces.StepForces.passive
-    monkeypatch.setattr(forces.StepForces, "passive", lambda self, q, v: passive(self, q, v) + 1e-6)
+
+    def off_by_a_little(self, qpos, qvel, out=None):
+        f = passive(self, qpos, qvel, out=out)
+        f += 1e-6
+        return f
+    monkeypatch.setattr(forces.StepForces, "passive", off_by_a_little)
     stepped, fast = _pair(spec)
     assert fast.fast_path["off"] == "the rebuilt forces differ from MuJoCo's" and fast.fast_path["steps"] == 0
     np.testing.assert_array_equal(fast.qvel, stepped.qvel)

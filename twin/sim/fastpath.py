@@ -74,10 +74,15 @@ class FastPath:
         self.sq, self.sv, self.sa = slice(1, 1 + nq), slice(1 + nq, 1 + nq + nv), slice(1 + nq + nv, 1 + nq + nv + na)
         self.nstate = mujoco.mj_stateSize(model, _FP)
         self.forces = StepForces(model)
-        self.roll = rollout.Rollout(nthread=0)
+        # MuJoCo >= 3.3: a rollout object on the calling thread (nthread=0: no pool to start);
+        # 3.2: the module's function, which takes one model and data and runs on the calling thread
+        self.roll = rollout.Rollout(nthread=0) if hasattr(rollout, "Rollout") else None
         self.saved = np.empty(mujoco.mj_stateSize(model, _INT))
         self.x0 = np.empty((1, self.nstate))
-        self.buf = np.empty((1, min(PIECE, max(1, len(rec["frc_act"]))), self.nstate))
+        n = min(PIECE, max(1, len(rec["frc_act"])))
+        self.buf = np.empty((1, n, self.nstate))
+        # work arrays of a piece: start-of-step positions, velocities (and the last end), activations
+        self.work = (np.empty((n, nq)), np.empty((n + 1, nv)), np.empty((n + 1, na)), np.empty((n, nv)))
         self.M: np.ndarray | None = None
         self.locks: dict = {}
 
@@ -90,9 +95,13 @@ class FastPath:
         """n steps of MuJoCo from ``d`` as it is (its controls, applied forces, locks, warm start)."""
         d = self.d
         mujoco.mj_getState(self.m, d, self.x0[0], _FP)
-        self.roll.rollout([self.m], [d], self.x0, control, control_spec=_USER, skip_checks=True, nstep=n,
-                          initial_warmstart=d.qacc_warmstart[None].copy(), state=state, sensordata=None,
-                          chunk_size=None)
+        warm = d.qacc_warmstart[None].copy()
+        if self.roll is not None:
+            self.roll.rollout([self.m], [d], self.x0, control, control_spec=_USER, skip_checks=True, nstep=n,
+                              initial_warmstart=warm, state=state, sensordata=None, chunk_size=None)
+        else:
+            rollout.rollout(self.m, d, self.x0, control, control_spec=_USER, skip_checks=True, nroll=1, nstep=n,
+                            initial_warmstart=warm, state=state, sensordata=None)
 
     def _controls(self, k0: int, n: int) -> np.ndarray | None:
         """Per-step user inputs of steps k0.. (None: the ones in ``d`` hold throughout)."""
@@ -212,7 +221,8 @@ class FastPath:
         the first step the bank acts in, which the loop must take, or None)."""
         d, rec, f, m = self.d, self.rec, self.forces, self.m
         end = k + n
-        qpos, qvel, act = np.empty((n, m.nq)), np.empty((n + 1, m.nv)), np.empty((n + 1, m.na))
+        wq, wv, wa, wt = self.work
+        qpos, qvel, act, total = wq[:n], wv[:n + 1], wa[:n + 1], wt[:n]
         qpos[0], qvel[0], act[0] = d.qpos, d.qvel, d.act
         ctrl = self._controls(k, n)
         states = self.buf[:, :n]
@@ -224,18 +234,16 @@ class FastPath:
         qpos[1:] = s[:-1, self.sq]
         act[1:] = s[:, self.sa]
         u = d.ctrl[None] if ctrl is None else ctrl[0, :, :m.nu]
-        force, qfrc = f.actuators(qpos, qvel[:-1], act[:-1], act[1:], u)
-        passive = f.passive(qpos, qvel[:-1])
-        total = qfrc + passive
+        # straight into the run's arrays (rows the loop takes again are written again)
+        force, qfrc = f.actuators(qpos, qvel[:-1], act[:-1], act[1:], u, out=(rec["act_force"][k:end], rec["frc_act"][k:end]))
+        passive = f.passive(qpos, qvel[:-1], out=rec["frc_pas"][k:end])
+        np.add(qfrc, passive, out=total)
         total += d.qfrc_applied
         lock = locks.forces(qvel, total)
         if not self._agrees(force[-1], qfrc[-1], passive[-1], lock[-1], bank, qvel):
             return False, None
         rec["qvel"][k + 1:end + 1] = qvel[1:]
-        rec["frc_act"][k:end] = qfrc
-        rec["frc_pas"][k:end] = passive
         rec["frc_app"][k:end] = d.qfrc_applied
-        rec["act_force"][k:end] = force
         if bank.rows_sel.size:
             rec["lock"][k:end, bank.has_row] = lock
         sq, sd = self.p.shaft_q, self.p.shaft_dof

@@ -39,30 +39,37 @@ _WRAP_JOINT = int(mujoco.mjtWrap.mjWRAP_JOINT)
 _D = mujoco.mjtDisableBit
 
 
-def _disabled(m: mujoco.MjModel, bit) -> bool:
-    return bool(m.opt.disableflags & int(bit))
+def _disabled(m: mujoco.MjModel, *names: str) -> bool:
+    """Whether any of the named disable flags is set (MuJoCo 3.2 has one flag, mjDSBL_PASSIVE, for
+    what 3.3 on splits into mjDSBL_SPRING and mjDSBL_DAMPER; a flag this MuJoCo lacks is not set)."""
+    return any(m.opt.disableflags & int(getattr(_D, n)) for n in names if hasattr(_D, n))
+
+
+def _any(m: mujoco.MjModel, *fields: str) -> bool:
+    """Whether any of the model's ``fields`` is non-zero (a field this MuJoCo lacks is not there)."""
+    return any(np.any(getattr(m, f, 0)) for f in fields)
 
 
 def unsupported(m: mujoco.MjModel) -> str | None:
     """The first feature of ``m`` whose forces :class:`StepForces` does not rebuild, else None."""
     checks = [
         (m.opt.integrator != int(mujoco.mjtIntegrator.mjINT_EULER), "an integrator other than Euler"),
-        (not _disabled(m, _D.mjDSBL_EULERDAMP) and (m.dof_damping.any() or m.tendon_damping.any()),
+        (not _disabled(m, "mjDSBL_EULERDAMP") and (m.dof_damping.any() or m.tendon_damping.any()),
          "implicit damping (eulerdamp)"),
-        (_disabled(m, _D.mjDSBL_ACTUATION), "actuation disabled"),
-        (m.nhistory > 0 or m.actuator_delay.any(), "delayed actuators or sensors"),
+        (_disabled(m, "mjDSBL_ACTUATION"), "actuation disabled"),
+        (_any(m, "nhistory", "actuator_delay"), "delayed actuators or sensors"),
         (bool(m.npluginstate), "plugin state"),
         (any(int(t) not in _ONE_DOF for t in m.jnt_type), "a ball or free joint"),
         (m.jnt_limited.any() or m.tendon_limited.any(), "a joint or tendon limit"),
         (m.dof_frictionloss.any() or m.tendon_frictionloss.any(), "friction loss"),
         (bool(m.ngeom) and (m.geom_contype.any() or m.geom_conaffinity.any()), "contacts"),
-        (bool(m.ngravcomp) or m.jnt_actgravcomp.any(), "gravity compensation"),
+        (_any(m, "ngravcomp", "jnt_actgravcomp"), "gravity compensation"),
         (m.opt.density > 0 or m.opt.viscosity > 0, "fluid forces"),
-        (m.dof_dampingpoly.any() or m.jnt_stiffnesspoly.any() or m.tendon_dampingpoly.any()
-         or m.tendon_stiffnesspoly.any() or m.actuator_dampingpoly.any(), "polynomial springs or damping"),
-        (m.jnt_springyield.any() or m.tendon_springyield.any(), "plastic springs"),
-        (m.actuator_damping.any(), "actuator damping"),
-        (m.tendon_actfrclimited.any(), "a tendon's actuator force range"),
+        (_any(m, "dof_dampingpoly", "jnt_stiffnesspoly", "tendon_dampingpoly", "tendon_stiffnesspoly",
+              "actuator_dampingpoly"), "polynomial springs or damping"),
+        (_any(m, "jnt_springyield", "tendon_springyield"), "plastic springs"),
+        (_any(m, "actuator_damping"), "actuator damping"),
+        (_any(m, "tendon_actfrclimited"), "a tendon's actuator force range"),
         (bool(m.nwrap) and (m.wrap_type != _WRAP_JOINT).any(), "a spatial tendon"),
         (any(int(t) not in _DYN_OK for t in m.actuator_dyntype), "an actuator's dynamics (muscle, user, ...)"),
         (any(int(t) not in (_GAIN_FIXED, _GAIN_AFFINE) for t in m.actuator_gaintype), "an actuator's gain type"),
@@ -85,7 +92,7 @@ class StepForces:
         # fixed tendons: (qpos address, dof, coefficient) of each wrap
         self.wraps = [[(int(m.jnt_qposadr[m.wrap_objid[w]]), int(m.jnt_dofadr[m.wrap_objid[w]]), float(m.wrap_prm[w]))
                        for w in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t])] for t in range(m.ntendon)]
-        clamp = not _disabled(m, _D.mjDSBL_CLAMPCTRL)
+        clamp = not _disabled(m, "mjDSBL_CLAMPCTRL")
         self.acts = []
         for a in range(nu):
             g, tid = float(m.actuator_gear[a, 0]), int(m.actuator_trnid[a, 0])
@@ -105,8 +112,8 @@ class StepForces:
                 "ctrl": tuple(m.actuator_ctrlrange[a]) if m.actuator_ctrllimited[a] and clamp and not dyn else None,
                 "force": tuple(m.actuator_forcerange[a]) if m.actuator_forcelimited[a] else None})
         self.act_range = [(int(m.jnt_dofadr[j]), *m.jnt_actfrcrange[j]) for j in np.flatnonzero(m.jnt_actfrclimited)]
-        damp = not _disabled(m, _D.mjDSBL_DAMPER)
-        spring = not _disabled(m, _D.mjDSBL_SPRING)
+        damp = not _disabled(m, "mjDSBL_DAMPER", "mjDSBL_PASSIVE")
+        spring = not _disabled(m, "mjDSBL_SPRING", "mjDSBL_PASSIVE")
         self.dof_damping = m.dof_damping.copy() if damp else np.zeros(nv)
         self.jnt_springs = [(int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j]), float(m.jnt_stiffness[j]),
                              float(m.qpos_spring[m.jnt_qposadr[j]])) for j in range(m.njnt)
@@ -124,12 +131,13 @@ class StepForces:
         return V if g == 1.0 else g * V
 
     def actuators(self, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray, act_next: np.ndarray,
-                  ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                  ctrl: np.ndarray, out: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(actuator_force (n, nu), qfrc_actuator (n, nv)) of n steps from their start states;
-        ``act_next`` the activations at their ends, ``ctrl`` (n, nu) or (1, nu) their controls."""
+        ``act_next`` the activations at their ends, ``ctrl`` (n, nu) or (1, nu) their controls;
+        ``out`` the two arrays to fill."""
         n = len(qpos)
-        force = np.empty((n, self.nu))
-        qfrc = np.zeros((n, self.nv))
+        force, qfrc = out if out is not None else (np.empty((n, self.nu)), np.empty((n, self.nv)))
+        qfrc[:] = 0.0
         for a, x in enumerate(self.acts):
             if x["dyn"]:
                 u = (act_next if x["early"] else act)[:, x["actadr"]]
@@ -147,9 +155,10 @@ class StepForces:
             np.clip(qfrc[:, dof], lo, hi, out=qfrc[:, dof])
         return force, qfrc
 
-    def passive(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-        """qfrc_passive (n, nv) of n steps from their start states."""
-        f = -(qvel * self.dof_damping)
+    def passive(self, qpos: np.ndarray, qvel: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """qfrc_passive (n, nv) of n steps from their start states (into ``out``)."""
+        f = np.multiply(qvel, self.dof_damping, out=out)
+        np.negative(f, out=f)
         for qa, dof, k, q0 in self.jnt_springs:
             f[:, dof] -= k * (qpos[:, qa] - q0)
         for t, k, b, lo, hi in self.ten_springs:

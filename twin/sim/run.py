@@ -363,10 +363,11 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
             reported = k + 1
 
     dof = plant.dof
-    qvel = qvel_all[:, dof]
+    every = np.array_equal(dof, np.arange(nv))   # the reduced coordinates are all of MuJoCo's dofs, in order
+    qvel = qvel_all if every else qvel_all[:, dof]
     f_all = frc_act + frc_pas
     f_all += frc_app
-    f_applied = f_all[:, dof]
+    f_applied = f_all if every else f_all[:, dof]
     lo, hi = ctrl.torque_range
     motor = np.clip(act_force[:, plant.act_p] + act_force[:, plant.act_i] + act_force[:, plant.act_drive], lo, hi)
     load = act_force[:, plant.act_load]
