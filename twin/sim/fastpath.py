@@ -80,9 +80,9 @@ class FastPath:
         self.saved = np.empty(mujoco.mj_stateSize(model, _INT))
         self.x0 = np.empty((1, self.nstate))
         n = min(PIECE, max(1, len(rec["frc_act"])))
-        self.buf = np.empty((1, n, self.nstate))
-        # work arrays of a piece: start-of-step positions, velocities (and the last end), activations
-        self.work = (np.empty((n, nq)), np.empty((n + 1, nv)), np.empty((n + 1, na)), np.empty((n, nv)))
+        # a piece's states: its start, then the state after each of its steps (MuJoCo's output)
+        self.buf = np.empty((1, n + 1, self.nstate))
+        self.total = np.empty((n, nv))   # a piece's actuator, passive and applied forces
         self.M: np.ndarray | None = None
         self.locks: dict = {}
 
@@ -221,18 +221,14 @@ class FastPath:
         the first step the bank acts in, which the loop must take, or None)."""
         d, rec, f, m = self.d, self.rec, self.forces, self.m
         end = k + n
-        wq, wv, wa, wt = self.work
-        qpos, qvel, act, total = wq[:n], wv[:n + 1], wa[:n + 1], wt[:n]
-        qpos[0], qvel[0], act[0] = d.qpos, d.qvel, d.act
         ctrl = self._controls(k, n)
-        states = self.buf[:, :n]
+        mujoco.mj_getState(m, d, self.buf[0, 0], _FP)
+        states = self.buf[:, 1:n + 1]   # contiguous: MuJoCo writes into it
         self._roll(n, ctrl, states)
-        s = states[0]
-        if not self._clean(s):
+        if not self._clean(states[0]):
             return False, None
-        qvel[1:] = s[:, self.sv]
-        qpos[1:] = s[:-1, self.sq]
-        act[1:] = s[:, self.sa]
+        s = self.buf[0, :n + 1]   # views: row j is the state at the start of step k + j
+        qpos, qvel, act, total = s[:n, self.sq], s[:, self.sv], s[:, self.sa], self.total[:n]
         u = d.ctrl[None] if ctrl is None else ctrl[0, :, :m.nu]
         # straight into the run's arrays (rows the loop takes again are written again)
         force, qfrc = f.actuators(qpos, qvel[:-1], act[:-1], act[1:], u, out=(rec["act_force"][k:end], rec["frc_act"][k:end]))
