@@ -65,7 +65,7 @@ class FastPath:
     def __init__(self, model: mujoco.MjModel, d: mujoco.MjData, plant, rec: dict, drive_u: np.ndarray | None):
         self.m, self.d, self.p, self.rec, self.drive_u = model, d, plant, rec, drive_u
         self.h = model.opt.timestep
-        self.stats = {"steps": 0, "stretches": 0, "redone": 0, "slip_cuts": 0, "capacity_cuts": 0, "off": unsupported(model)}
+        self.stats = no_fast_path(unsupported(model))
         self.hold = -1            # steps before this one are taken in Python
         self.ahead = PIECE        # steps of the next piece of a stretch
         if self.stats["off"] is not None:
@@ -231,7 +231,8 @@ class FastPath:
         qpos, qvel, act, total = s[:n, self.sq], s[:, self.sv], s[:, self.sa], self.total[:n]
         u = d.ctrl[None] if ctrl is None else ctrl[0, :, :m.nu]
         # straight into the run's arrays (rows the loop takes again are written again)
-        force, qfrc = f.actuators(qpos, qvel[:-1], act[:-1], act[1:], u, out=(rec["act_force"][k:end], rec["frc_act"][k:end]))
+        force, qfrc = f.actuators(qpos, qvel[:-1], act[:-1], act[1:], u,
+                                  out=(rec["act_force"][k:end], rec["frc_act"][k:end]))
         passive = f.passive(qpos, qvel[:-1], out=rec["frc_pas"][k:end])
         np.add(qfrc, passive, out=total)
         total += d.qfrc_applied
@@ -307,6 +308,11 @@ class FastPath:
         if not ok:
             self.stats["off"] = "the rebuilt forces differ from MuJoCo's"
         return ok
+
+
+def no_fast_path(reason: str | None) -> dict:
+    """A run's fast-path counts before any stretch (``off``: why it takes every step in Python)."""
+    return {"steps": 0, "stretches": 0, "redone": 0, "slip_cuts": 0, "capacity_cuts": 0, "off": reason}
 
 
 def _first(mask: np.ndarray, n: int) -> int:

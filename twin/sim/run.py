@@ -36,7 +36,7 @@ from twin.sim.clutch_report import clutch_events, energy_check, run_warnings
 from twin.sim.clutches import ClutchBank
 from twin.sim.control import SampledPI
 from twin.sim.drive import SpeedSync, road_load, shaft_positions
-from twin.sim.fastpath import FastPath
+from twin.sim.fastpath import FastPath, no_fast_path
 from twin.sim.faults import CHECK_EVERY, check_warnings, quiet_mujoco
 from twin.sim.spec import RunResult, RunSpec, ShiftRecord, StateEvent
 
@@ -393,5 +393,5 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
                      road_load_torque=None if road is None else act_force[:, road.act].copy(),
                      shaft_torque=shaft_torque, shaft_twist=shaft_twist,
                      drive_sync=[] if sync is None else [tuple(sp) for sp in sync.spans],
-                     fast_path=dict(fast.stats) if fast is not None else {"steps": 0, "off": "not requested"
-                                                                           if not fast_path else "per-step Python work"})
+                     fast_path=dict(fast.stats) if fast is not None else no_fast_path(
+                         "per-step Python work (sampled PI, ripple, road load)" if fast_path else "not requested"))

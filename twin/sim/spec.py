@@ -177,7 +177,7 @@ class RunResult:
     shaft_torque: dict[str, np.ndarray] = field(default_factory=dict)   # (N,) N m each compliant shaft carries, a to b
     shaft_twist: dict[str, np.ndarray] = field(default_factory=dict)    # (N,) rad, q_a - q_b at each step's start
     drive_sync: list[tuple[int, int | None]] = field(default_factory=list)   # steps the drive synchronised (from, to)
-    fast_path: dict = field(default_factory=dict)   # steps run inside MuJoCo (twin.sim.fastpath), or why none
+    fast_path: dict = field(default_factory=dict)   # steps and stretches inside MuJoCo (twin.sim.fastpath); "off": why not
 
     @property
     def h(self) -> float:
