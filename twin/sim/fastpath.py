@@ -257,7 +257,8 @@ class FastPath:
         rebuild's precision of a level count as there: the loop decides."""
         first = [n]
         for i in q.slips:
-            ahead = np.flatnonzero((qvel[1:, bank.slip_dofs[i]] @ bank.slip_coefs[i]) * bank.sigma[i] <= 0.0)
+            slip = np.einsum("ij,j->i", qvel[1:, bank.slip_dofs[i]], bank.slip_coefs[i])   # no threaded BLAS
+            ahead = np.flatnonzero(slip * bank.sigma[i] <= 0.0)
             first.append(int(ahead[0]) if ahead.size else n)
         slip_at = min(first)
         if q.watched or bank.limits or q.one_way:

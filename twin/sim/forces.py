@@ -201,6 +201,6 @@ class LockForces:
         out = np.empty((len(f_applied), self.W.shape[1]))
         if out.shape[1]:
             dv = qvel[1:] - qvel[:-1]
-        for i in range(out.shape[1]):   # one matrix-vector product each (no tall matrix products)
-            out[:, i] = dv @ self.MW[:, i] - f_applied @ self.W[:, i]
+        for i in range(out.shape[1]):   # einsum, not BLAS: a tall product is threaded, slow on a busy machine
+            out[:, i] = np.einsum("ij,j->i", dv, self.MW[:, i]) - np.einsum("ij,j->i", f_applied, self.W[:, i])
         return out

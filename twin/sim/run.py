@@ -365,7 +365,8 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
     dof = plant.dof
     every = np.array_equal(dof, np.arange(nv))   # the reduced coordinates are all of MuJoCo's dofs, in order
     qvel = qvel_all if every else qvel_all[:, dof]
-    f_all = frc_act + frc_pas
+    f_all = frc_act   # summed in place: frc_act, frc_pas and frc_app are not used apart
+    f_all += frc_pas
     f_all += frc_app
     f_applied = f_all if every else f_all[:, dof]
     lo, hi = ctrl.torque_range
@@ -379,10 +380,10 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
     slip_torque = act_force[:, plant.act_clutch]
     clutch_total = lock_all + slip_torque
     clutch = {c.name: clutch_total[:, i] for i, c in enumerate(layout.clutches)}
-    # one matrix-vector product per clutch: a tall matrix product is threaded BLAS, slow on a busy machine
+    # einsum, not BLAS: a tall matrix product is threaded, many times slower on a busy machine
     slip = np.empty((n_steps + 1, len(layout.clutches)))
     for i, c in enumerate(layout.clutches):
-        slip[:, i] = qvel @ np.asarray(reduced.clutch_row(c.name), dtype=float)
+        slip[:, i] = np.einsum("ij,j->i", qvel, np.asarray(reduced.clutch_row(c.name), dtype=float))
     events = clutch_events(bank, slip, slip_torque, lock_all, n_steps)
     energy = energy_check(bank, qvel_all, f_all, full_mass_matrix(model, d), slip, slip_torque)
 
