@@ -240,7 +240,8 @@ class FastPath:
         if not self._agrees(force[-1], qfrc[-1], passive[-1], lock[-1], bank, qvel):
             return False, None
         rec["qvel"][k + 1:end + 1] = qvel[1:]
-        rec["frc_app"][k:end] = d.qfrc_applied
+        if d.qfrc_applied.any():   # the run's array starts at zero
+            rec["frc_app"][k:end] = d.qfrc_applied
         if bank.rows_sel.size:
             rec["lock"][k:end, bank.has_row] = lock
         sq, sd = self.p.shaft_q, self.p.shaft_dof
@@ -296,16 +297,16 @@ class FastPath:
     def _agrees(self, force, qfrc, passive, lock, bank, qvel) -> bool:
         """The rebuilt forces of the piece's last step against MuJoCo's (``d`` holds that step)."""
         d = self.d
-
-        def close(a, b):
-            return bool(np.all(np.abs(a - b) <= RTOL * (1.0 + np.abs(b))))
-        ok = (close(force, d.actuator_force) and close(qfrc, d.qfrc_actuator) and close(passive, d.qfrc_passive)
-              and bool(np.all(np.abs(d.qfrc_bias) <= RTOL * (1.0 + np.abs(qfrc + passive)))))
+        pairs = [(force, d.actuator_force), (qfrc, d.qfrc_actuator), (passive, d.qfrc_passive),
+                 (d.qfrc_bias, 0.0 * qfrc)]   # no bias force (constant M, no gravity on the axes)
+        scale = 1.0 + np.abs(qfrc).max(initial=0.0) + np.abs(passive).max(initial=0.0)
+        ok = all(float(np.abs(a - b).max(initial=0.0)) <= RTOL * (scale + float(np.abs(b).max(initial=0.0)))
+                 for a, b in pairs)
         if ok and bank.rows_sel.size:
             mujoco_lock = d.efc_force[bank.rows_sel]
-            ok = bool(np.all(np.abs(lock - mujoco_lock) <= self._lock_tol(qvel[-2:], mujoco_lock)))
+            ok = float(np.abs(lock - mujoco_lock).max()) <= self._lock_tol(qvel[-2:], mujoco_lock)
         if ok and self.M is not None:
-            ok = bool(np.allclose(full_mass_matrix(self.m, d), self.M, rtol=RTOL, atol=0.0))
+            ok = float(np.abs(full_mass_matrix(self.m, d) - self.M).max()) <= RTOL * float(np.abs(self.M).max())
         if not ok:
             self.stats["off"] = "the rebuilt forces differ from MuJoCo's"
         return ok

@@ -248,7 +248,7 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
     nv, nu = model.nv, model.nu
     n_sh = len(layout.shafts)
     rec = {"qvel": np.empty((n_steps + 1, nv)), "frc_act": np.empty((n_steps, nv)), "frc_pas": np.empty((n_steps, nv)),
-           "frc_app": np.empty((n_steps, nv)), "act_force": np.empty((n_steps, nu)),
+           "frc_app": np.zeros((n_steps, nv)), "act_force": np.empty((n_steps, nu)),
            "lock": np.zeros((n_steps, len(layout.clutches))),
            "twist": np.empty((n_steps, n_sh)), "twist_rate": np.empty((n_steps, n_sh))}
     qvel_all, frc_act, frc_pas, frc_app, act_force, lock_all, twist, twist_rate = rec.values()
