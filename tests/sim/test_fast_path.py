@@ -133,3 +133,73 @@ def test_a_fault_inside_mujoco_is_reported_at_the_loops_step(label, tmp_path, mo
             run(spec, fast_path=fast_path)
         messages.append(str(info.value))
     assert messages[0] == messages[1]
+
+
+# ----- the rebuild, on small models -------------------------------------------------------------
+SMALL_XML = """
+<mujoco>
+  <option timestep="0.001" gravity="0 0 0" integrator="Euler"><flag eulerdamp="disable"/></option>
+  <worldbody>
+    <body><joint name="a" type="hinge" axis="0 0 1" damping="0.3" stiffness="2" springref="0.1"
+                 actuatorfrcrange="-1.5 1.5"/>
+      <geom type="cylinder" size="0.1 0.01" mass="1" contype="0" conaffinity="0"/></body>
+    <body><joint name="b" type="hinge" axis="0 0 1"/>
+      <geom type="cylinder" size="0.2 0.01" mass="2" contype="0" conaffinity="0"/></body>
+  </worldbody>
+  <tendon>
+    <fixed name="twist" stiffness="5" damping="0.2" springlength="-0.05 0.05">
+      <joint joint="a" coef="1"/><joint joint="b" coef="-1"/></fixed>
+  </tendon>
+  <actuator>
+    <velocity joint="a" kv="0.7"/>
+    <intvelocity joint="a" kp="3" actrange="-10 10"/>
+    <general joint="b" dyntype="filterexact" dynprm="0.02" gainprm="2" actearly="true"/>
+    <motor tendon="twist" gear="1.5" ctrllimited="true" ctrlrange="-0.4 0.4"/>
+    <general joint="b" gainprm="1" biastype="affine" biasprm="0.1 -0.5 -0.25" forcelimited="true"
+             forcerange="-0.8 0.8"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def test_rebuilt_actuator_and_passive_forces_are_mujocos():
+    # Velocity and integrated-velocity actuators, a filtered one acting early, a limited control on
+    # a geared tendon, an affine bias with a force range, a joint's actuator force range, joint and
+    # tendon springs (with a dead band) and dampers: at random states the rebuild gives MuJoCo's
+    # actuator_force, qfrc_actuator and qfrc_passive to 1e-12 (the same operations).
+    import mujoco
+    m = mujoco.MjModel.from_xml_string(SMALL_XML)
+    assert forces.unsupported(m) is None
+    d = mujoco.MjData(m)
+    f = forces.StepForces(m)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        d.qpos[:] = rng.uniform(-0.3, 0.3, m.nq)
+        d.qvel[:] = rng.uniform(-3, 3, m.nv)
+        d.act[:] = rng.uniform(-2, 2, m.na)
+        d.ctrl[:] = rng.uniform(-1, 1, m.nu)
+        act0 = d.act.copy()
+        mujoco.mj_forward(m, d)
+        act1 = act0 + m.opt.timestep * d.act_dot   # an integrator's and filter's next activation
+        dyn = m.actuator_dyntype == int(mujoco.mjtDyn.mjDYN_FILTEREXACT)
+        tau = m.actuator_dynprm[dyn, 0]
+        act1[m.actuator_actadr[dyn]] = act0[m.actuator_actadr[dyn]] + (d.ctrl[dyn] - act0[m.actuator_actadr[dyn]]) \
+            * (1 - np.exp(-m.opt.timestep / tau))
+        force, qfrc = f.actuators(d.qpos[None], d.qvel[None], act0[None], act1[None], d.ctrl[None])
+        np.testing.assert_allclose(force[0], d.actuator_force, rtol=FORCE_RTOL, atol=FORCE_RTOL)
+        np.testing.assert_allclose(qfrc[0], d.qfrc_actuator, rtol=FORCE_RTOL, atol=FORCE_RTOL)
+        np.testing.assert_allclose(f.passive(d.qpos[None], d.qvel[None])[0], d.qfrc_passive,
+                                   rtol=FORCE_RTOL, atol=FORCE_RTOL)
+
+
+def test_a_locks_force_from_the_motion_and_a_redundant_lock():
+    # Two dofs, M = diag(2, 3) kg m^2, h = 0.1 s, applied f = (1, 2) N m, a row holding dof 0 with
+    # 5 N m and the lock on dof 1 with 7 N m: qacc = M^-1 (f + J^T efc) = (3, 3) rad/s^2, so from
+    # rest v = (0.3, 0.3) rad/s after the step, and the lock's force is 7 N m again (exact algebra,
+    # rounding only). A lock on a dof another row already holds has no force of its own.
+    M, h = np.diag([2.0, 3.0]), 0.1
+    locks = forces.LockForces(M, h, np.eye(2), np.array([1]))
+    assert locks.ok
+    got = locks.forces(np.array([[0.0, 0.0], [0.3, 0.3]]), np.array([[1.0, 2.0]]))
+    assert got[0, 0] == pytest.approx(7.0, rel=1e-12)
+    assert not forces.LockForces(M, h, np.array([[1.0, 0.0], [1.0, 0.0]]), np.array([1])).ok
