@@ -151,6 +151,18 @@ def _steps(t: float, h: float) -> int:
     return int(math.ceil(t / h - 1e-9))
 
 
+def _report(task, h: float, reported: int, done: int, n_steps: int) -> int:
+    """Tell ``task`` the simulated time up to step ``done`` in the step-by-step loop's increments
+    (CHECK_EVERY steps each, the rest at the end: the same sum, never past the total)."""
+    while reported + CHECK_EVERY <= done:
+        reported += CHECK_EVERY
+        task.update(h * CHECK_EVERY)
+    if done == n_steps and reported < n_steps:
+        task.update(h * (n_steps - reported))
+        reported = n_steps
+    return reported
+
+
 def run(spec: RunSpec, *, progress=None, fast_path: bool = True) -> RunResult:
     """Run ``spec``; ``progress`` (:mod:`twin.progress`) is told the simulated time as it passes.
     ``fast_path``: event-free stretches run inside MuJoCo (:mod:`twin.sim.fastpath`, the same
@@ -318,8 +330,7 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
             if done:
                 k += done - 1
                 _check(d, plant, k + 1, h)
-                task.update(h * (k + 1 - reported))
-                reported = k + 1
+                reported = _report(task, h, reported, k + 1, n_steps)
                 continue
         if pi is not None:
             control(k, 0.0 if drive_u is None else float(drive_u[k]))
