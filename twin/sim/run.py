@@ -13,11 +13,14 @@ What each clutch does (break-away, stops that never reverse the slip, dog and on
 capacity profiles) is :mod:`twin.sim.clutches`; what they did and the energy check of every run,
 :mod:`twin.sim.clutch_report`. Everything the comparison needs is recorded at every step: joint
 velocities, the applied generalized forces (actuators, damping; what MuJoCo used in that step) and
-each clutch's torque.
+each clutch's torque. The loop takes in Python only the steps at which something happens; the
+stretches between them run inside MuJoCo, their records rebuilt from the states
+(:mod:`twin.sim.fastpath`; ``fast_path=False`` takes every step in the loop).
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import replace
 
@@ -33,6 +36,7 @@ from twin.sim.clutch_report import clutch_events, energy_check, run_warnings
 from twin.sim.clutches import ClutchBank
 from twin.sim.control import SampledPI
 from twin.sim.drive import SpeedSync, road_load, shaft_positions
+from twin.sim.fastpath import FastPath, no_fast_path
 from twin.sim.faults import CHECK_EVERY, check_warnings, quiet_mujoco
 from twin.sim.spec import RunResult, RunSpec, ShiftRecord, StateEvent
 
@@ -147,8 +151,22 @@ def _steps(t: float, h: float) -> int:
     return int(math.ceil(t / h - 1e-9))
 
 
-def run(spec: RunSpec, *, progress=None) -> RunResult:
-    """Run ``spec``; ``progress`` (:mod:`twin.progress`) is told the simulated time as it passes."""
+def _report(task, h: float, reported: int, done: int, n_steps: int) -> int:
+    """Tell ``task`` the simulated time up to step ``done`` in the step-by-step loop's increments
+    (CHECK_EVERY steps each, the rest at the end: the same sum, never past the total)."""
+    while reported + CHECK_EVERY <= done:
+        reported += CHECK_EVERY
+        task.update(h * CHECK_EVERY)
+    if done == n_steps and reported < n_steps:
+        task.update(h * (n_steps - reported))
+        reported = n_steps
+    return reported
+
+
+def run(spec: RunSpec, *, progress=None, fast_path: bool = True) -> RunResult:
+    """Run ``spec``; ``progress`` (:mod:`twin.progress`) is told the simulated time as it passes.
+    ``fast_path``: event-free stretches run inside MuJoCo (:mod:`twin.sim.fastpath`, the same
+    steps); False takes every step in the Python loop."""
     layout = spec.layout
     if spec.controller.kd != 0:
         raise ValueError("controller.kd: the twin's controller is PI; expected kd = 0")
@@ -162,7 +180,7 @@ def run(spec: RunSpec, *, progress=None) -> RunResult:
         warned = d.warning.number          # a view: any MuJoCo warning shows here at once
         with progress_of(progress).task("simulated", total=float(spec.duration_s), unit="s") as task:
             try:
-                return _run(spec, reduced, model, plant, d, warned, task)
+                return _run(spec, reduced, model, plant, d, warned, task, fast_path)
             except mujoco.FatalError as exc:
                 raise TwinRunError(f"MuJoCo error at t = {d.time:.6f} s: {_first_line(exc)}; the run was stopped") from None
 
@@ -180,7 +198,7 @@ def drive_controls(spec: RunSpec, n_steps: int) -> np.ndarray | None:
     return u
 
 
-def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
+def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
     layout, h = spec.layout, spec.timestep_s
     clean = warned.tobytes()           # comparing bytes costs 0.15 us a step, warned.any() 0.75 us
     n_steps = int(round(spec.duration_s / h))
@@ -238,10 +256,21 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
             held[0] = u
         d.ctrl[plant.act_drive] = held[0] + extra   # a shift's torque intervention on top
 
+    t = np.arange(n_steps + 1) * h
+    nv, nu = model.nv, model.nu
+    n_sh = len(layout.shafts)
+    rec = {"qvel": np.empty((n_steps + 1, nv)), "frc_act": np.empty((n_steps, nv)), "frc_pas": np.empty((n_steps, nv)),
+           "frc_app": np.zeros((n_steps, nv)), "act_force": np.empty((n_steps, nu)),
+           "lock": np.zeros((n_steps, len(layout.clutches))),
+           "twist": np.empty((n_steps, n_sh)), "twist_rate": np.empty((n_steps, n_sh))}
+    qvel_all, frc_act, frc_pas, frc_app, act_force, lock_all, twist, twist_rate = rec.values()
+    # the loop's own per-step work (a sampled PI, a ripple, a road load) keeps every step in Python
+    fast = FastPath(model, d, plant, rec, drive_u) if fast_path and pi is None and not ripple and road is None else None
+
     n_pre = int(round(spec.preroll_s / h))
     if drive_u is not None and n_pre:
         d.ctrl[plant.act_drive] = drive_u[0]
-    for k in range(n_pre):
+    for k in range(0 if fast is not None and fast.preroll(n_pre) else n_pre):
         if pi is not None:
             control(k - n_pre)
         apply_ripple()
@@ -253,13 +282,6 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
         if (k + 1) % CHECK_EVERY == 0:
             _check(d, plant, k + 1 - n_pre, h)
 
-    t = np.arange(n_steps + 1) * h
-    nv, nu = model.nv, model.nu
-    qvel_all = np.empty((n_steps + 1, nv))
-    frc_act = np.empty((n_steps, nv))
-    frc_pas = np.empty((n_steps, nv))
-    frc_app = np.empty((n_steps, nv))
-    act_force = np.empty((n_steps, nu))
     qvel_all[0] = d.qvel
 
     shift_steps = {}
@@ -272,11 +294,12 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
     gear = spec.initial_gear
     segments = [(0, gear)]
     records: list[ShiftRecord] = []
-    lock_all = np.zeros((n_steps, len(layout.clutches)))
-    n_sh = len(layout.shafts)
-    twist, twist_rate = np.empty((n_steps, n_sh)), np.empty((n_steps, n_sh))
+    marks = sorted(s for s in set(shift_steps) | set(event_steps) if s < n_steps) + [n_steps]   # stretches end there
+    reported = 0   # steps told to the progress task
 
-    for k in range(n_steps):
+    k = -1
+    while k + 1 < n_steps:
+        k += 1
         cmd = shift_steps.get(k)
         if cmd is not None:
             before, after = set(layout.gears[gear]), set(layout.gears[cmd.to])
@@ -302,6 +325,13 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
             event_log.append((k, ev.label, v_before, v_after))
             bank.state_changed()
 
+        if fast is not None and (sync is None or sync.active is None):
+            done = fast.stretch(k, marks[bisect.bisect_right(marks, k)], bank)
+            if done:
+                k += done - 1
+                _check(d, plant, k + 1, h)
+                reported = _report(task, h, reported, k + 1, n_steps)
+                continue
         if pi is not None:
             control(k, 0.0 if drive_u is None else float(drive_u[k]))
         elif sync is not None and sync.active is not None:
@@ -340,11 +370,16 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
                     bank.near_capacity(k, i, float(lk[i]))
         if (k + 1) % CHECK_EVERY == 0 or k + 1 == n_steps:
             _check(d, plant, k + 1, h)
-            task.update(h * (CHECK_EVERY if (k + 1) % CHECK_EVERY == 0 else (k + 1) % CHECK_EVERY))
+            task.update(h * (k + 1 - reported))
+            reported = k + 1
 
     dof = plant.dof
-    qvel = qvel_all[:, dof]
-    f_applied = (frc_act + frc_pas + frc_app)[:, dof]
+    every = np.array_equal(dof, np.arange(nv))   # the reduced coordinates are all of MuJoCo's dofs, in order
+    qvel = qvel_all if every else qvel_all[:, dof]
+    f_all = frc_act   # summed in place: frc_act, frc_pas and frc_app are not used apart
+    f_all += frc_pas
+    f_all += frc_app
+    f_applied = f_all if every else f_all[:, dof]
     lo, hi = ctrl.torque_range
     motor = np.clip(act_force[:, plant.act_p] + act_force[:, plant.act_i] + act_force[:, plant.act_drive], lo, hi)
     load = act_force[:, plant.act_load]
@@ -356,9 +391,12 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
     slip_torque = act_force[:, plant.act_clutch]
     clutch_total = lock_all + slip_torque
     clutch = {c.name: clutch_total[:, i] for i, c in enumerate(layout.clutches)}
-    slip = qvel @ np.array([reduced.clutch_row(c.name) for c in layout.clutches]).reshape(-1, qvel.shape[1]).T
+    # einsum, not BLAS: a tall matrix product is threaded, many times slower on a busy machine
+    slip = np.empty((n_steps + 1, len(layout.clutches)))
+    for i, c in enumerate(layout.clutches):
+        slip[:, i] = np.einsum("ij,j->i", qvel, np.asarray(reduced.clutch_row(c.name), dtype=float))
     events = clutch_events(bank, slip, slip_torque, lock_all, n_steps)
-    energy = energy_check(bank, qvel_all, frc_act + frc_pas + frc_app, full_mass_matrix(model, d), slip, slip_torque)
+    energy = energy_check(bank, qvel_all, f_all, full_mass_matrix(model, d), slip, slip_torque)
 
     return RunResult(spec, reduced, model, t, qvel, f_applied, motor, load, clutch,
                      qvel_all[:, plant.drive_dof].copy(), qvel_all[:, plant.load_dof].copy(),
@@ -366,4 +404,6 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
                      warnings=run_warnings(events, energy, spec.duration_s),
                      road_load_torque=None if road is None else act_force[:, road.act].copy(),
                      shaft_torque=shaft_torque, shaft_twist=shaft_twist,
-                     drive_sync=[] if sync is None else [tuple(sp) for sp in sync.spans])
+                     drive_sync=[] if sync is None else [tuple(sp) for sp in sync.spans],
+                     fast_path=dict(fast.stats) if fast is not None else no_fast_path(
+                         "per-step Python work (sampled PI, ripple, road load)" if fast_path else "not requested"))
