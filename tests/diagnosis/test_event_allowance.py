@@ -90,3 +90,22 @@ def test_the_allowance_covers_stepped_recordings_it_was_not_measured_on(tmp_path
     without, _ = diagnose(scenario, path, allowance={})
     assert without.verdict.label == "unexplained"
 
+
+
+def test_the_evidence_form_buys_is_the_largest_per_engagement():
+    # MODEL_FORM_EVIDENCE (twin.diagnosis.rules): the best candidate's evidence, the largest over
+    # the training recordings, per engagement; held-out rows do not count, and a recording whose
+    # candidates all lose counts as 0 (docs/diagnosis.md, "The evidence an effect needs").
+    from twin.diagnosis.allowance import model_form_evidence
+    from twin.diagnosis.rules import EVIDENCE_MIN, MODEL_FORM_EVIDENCE, evidence_needed
+
+    rows = [{"group": "train", "candidates": {"a": 41.0, "b": 9.0}},
+            {"group": "train", "candidates": {"a": -4.0}},
+            {"group": "train", "candidates": {}},
+            {"group": "held-out", "candidates": {"a": 900.0}}]
+    assert model_form_evidence(rows, 2) == 20.5
+    assert model_form_evidence([r for r in rows[1:3]], 2) == 0.0
+    assert model_form_evidence(rows[3:], 2) is None
+    # the threshold grows with the engagements and never falls below "very strong"
+    assert evidence_needed(0) == EVIDENCE_MIN
+    assert evidence_needed(2) == 2 * MODEL_FORM_EVIDENCE > EVIDENCE_MIN

@@ -36,7 +36,10 @@ settle_window_s = 0.05
 t_s = 0.4
 to = "gear2"
 """
-DRAG = 0.02   # N m s/rad: the concealed clutch drag of unit B
+# N m s/rad: the concealed clutch drag of unit B, the bank's high level: on one engagement the
+# bank's mid level (0.02) gains less than what a difference of form alone buys (51.3 BIC units,
+# twin.diagnosis.rules.MODEL_FORM_EVIDENCE), so it is not named
+DRAG = 0.1
 
 
 @pytest.mark.slow

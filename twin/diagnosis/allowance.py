@@ -10,8 +10,9 @@ Three numbers come out, each with the rule that turns the measurements into it:
 * ``MODEL_FORM_WINDOW_SIGMA``: with that allowance in place, the largest peak of the chosen
   model's whitened, smoothed residual over the training recordings;
 * ``MODEL_FORM_EVIDENCE``: likewise, the largest evidence (BIC units over the calibrated twin) that
-  any effect of the library gains on a recording with no effect: what a difference of form alone
-  buys. An effect must gain more than that to be named.
+  any effect of the library gains on a training recording with no effect, per engagement of the
+  experiment: what a difference of form alone buys. An effect must gain more than that, times
+  its recording's engagements, to be named.
 
 No threshold is adjusted to any verdict: the numbers are the training rigs' own statistics, and
 the held-out variants are only compared with them.
@@ -70,6 +71,13 @@ def excess_variance(scenario, recording_path, *, jobs: int = 2) -> dict[str, lis
         return excess
     finally:
         dg.close()
+
+
+def model_form_evidence(rows: list[dict], engagements: int) -> float | None:
+    """The most evidence any effect gained over the calibrated twin on a training recording with
+    no effect (its candidates' scores), per engagement, to 0.1 BIC units; None with no rows."""
+    gains = [max(r["candidates"].values(), default=0.0) for r in rows if r["group"] == "train"]
+    return round(max(gains) / max(engagements, 1), 1) if gains else None
 
 
 def allowance_from(excess: list[dict[str, list[float]]]) -> dict[str, list[float]]:
@@ -138,7 +146,7 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
             "config": config, "excess_variance": excess_of,
             "EVENT_ALLOWANCE_SIGMA": allowance,
             "MODEL_FORM_WINDOW_SIGMA": max((r["whitened_peak_sigma"] for r in trained), default=None),
-            "MODEL_FORM_EVIDENCE": max((r["best_evidence"] for r in trained), default=None),
+            "MODEL_FORM_EVIDENCE": model_form_evidence(rows, len(scenario.spec.shifts)),
             "rows": rows}
 
 

@@ -17,7 +17,6 @@ from twin.diagnosis.result import (
 )
 from twin.diagnosis.rules import (
     EVIDENCE_MIN,
-    EVIDENCE_NEEDED,
     PAIR_RELATIVE,
     TIE_MARGIN,
 )
@@ -126,11 +125,12 @@ def _evidence(result: DiagnosisResult, cand: Candidate) -> str:
 
 def _needed(result: DiagnosisResult) -> float:
     """The evidence the first effect needed (diagnosis.json's residual_level, else the rules')."""
-    return float((result.residual_level or {}).get("evidence_needed", EVIDENCE_NEEDED))
+    return float((result.residual_level or {}).get("evidence_needed", EVIDENCE_MIN))
 
 
 def _form_note(need: float) -> str:
-    return ": what a difference of the rig's form alone bought on rigs of other form" if need > EVIDENCE_MIN else ""
+    return (": what a difference of form alone bought on rigs of other form, per engagement" if need > EVIDENCE_MIN
+            else "")
 
 
 def _why_not(result: DiagnosisResult, pair: Candidate) -> str:

@@ -6,12 +6,14 @@ LOCATE_WINDOW_S = 0.025      # residual smoothed over this window to locate mism
 LOCATE_SIGMA = 5.0           # ... and flagged where it exceeds this many sigma of smoothed noise
 MERGE_GAP_S = 0.05           # flagged stretches closer than this are one window
 EVIDENCE_MIN = 10.0          # BIC units: "very strong" evidence (Kass & Raftery) to add physics ...
-MODEL_FORM_EVIDENCE = 102.6  # ... or more: the most evidence any effect of the library gained on a
-                             # no-effect recording of a rig that differs from the twin in form (what a
-                             # difference of form alone buys): `python -m twin.diagnosis.allowance
+MODEL_FORM_EVIDENCE = 51.3   # ... or more: per engagement of the recording, the most evidence any
+                             # effect of the library gained on a no-effect recording of a rig that
+                             # differs from the twin in form (what a difference of form alone buys,
+                             # at the engagements): `python -m twin.diagnosis.allowance
                              # --diagnoses-only --seeds 10` (train stepped,daq; bench_base, seeds
-                             # 7000-7009, the allowance below in place): clutch_lag on stepped_2; the
-                             # 20 recordings' numbers are in docs/diagnosis.md
+                             # 7000-7009, the allowance below in place): 102.6 BIC units, clutch_lag
+                             # on stepped_2, over its 2 engagements; docs/diagnosis.md has the 20
+                             # recordings' numbers
 PAIR_RELATIVE = 0.10         # a second effect must add this share of the first one's evidence too
 TIE_MARGIN = 2.0             # BIC units: candidates closer than this cannot be told apart
 UNEXPLAINED_SIGMA = 8.0      # a window of the best model's residual above this ...
@@ -59,5 +61,9 @@ SIGNIFICANCE_ALPHA = 0.01
 # documented one (twin.diagnosis.search.Diagnosis.choose_controller_delay).
 CONTROLLER_DELAY_SEARCH = 1
 
-# The evidence the first effect must gain over the calibrated twin to be named.
-EVIDENCE_NEEDED = max(EVIDENCE_MIN, MODEL_FORM_EVIDENCE)
+
+
+def evidence_needed(engagements: int) -> float:
+    """The evidence the first effect must gain over the calibrated twin to be named, on a recording
+    with this many engagements (shifts)."""
+    return max(EVIDENCE_MIN, MODEL_FORM_EVIDENCE * engagements)

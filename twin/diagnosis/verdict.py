@@ -21,8 +21,9 @@ The steps (docs/diagnosis.md, "The method"):
    integrated autocorrelation time, by batch means (a white-noise BIC over 1 kHz samples
    overstates the evidence by that factor). Every fit, the calibration's included once the
    residual's structure is known, minimises that same deflated chi-square plus the priors.
-6. **Verdict.** ``none`` if no effect gains ``EVIDENCE_NEEDED`` (``EVIDENCE_MIN``, or what a difference
-   of form alone bought on rigs of other form, if more); a pair if it gains ``EVIDENCE_MIN`` over the
+6. **Verdict.** ``none`` if no effect gains ``evidence_needed`` (``EVIDENCE_MIN``, or what a difference
+   of form alone bought per engagement on rigs of other form, times the recording's engagements, if
+   more); a pair if it gains ``EVIDENCE_MIN`` over the
    best single; ``unexplained`` if the best model still leaves structured residual; and a warning
    when the runner-up is within ``TIE_MARGIN``.
 """
@@ -52,7 +53,6 @@ from twin.diagnosis.result import (
 from twin.diagnosis.rules import (
     EVENT_ALLOWANCE,
     EVIDENCE_MIN,
-    EVIDENCE_NEEDED,
     LOCATE_WINDOW_S,
     NUISANCE_BOUND,
     PAIR_RELATIVE,
@@ -64,6 +64,7 @@ from twin.diagnosis.rules import (
     UNEXPLAINED_FRACTION,
     UNEXPLAINED_MIN_S,
     UNEXPLAINED_SIGMA,
+    evidence_needed,
 )
 from twin.diagnosis.search import Diagnosis
 from twin.diagnosis.stats import (
@@ -206,7 +207,8 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
 
         chosen = cal
         evidence_min = EVIDENCE_MIN
-        if best_single is not None and base_score - best_single.stats.bic_eff >= EVIDENCE_NEEDED:
+        needed = evidence_needed(len(exp.spec.shifts))
+        if best_single is not None and base_score - best_single.stats.bic_eff >= needed:
             chosen = best_single
             single_gain = base_score - best_single.stats.bic_eff
             if best_pair is not None and best_single.stats.bic_eff - best_pair.stats.bic_eff >= max(
@@ -288,7 +290,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         parts.update(residual_level={"reduced_chi2": reduced_chi2,
                                      "whitened_peak_sigma": float(smoothed.max()) if smoothed.size else 0.0,
                                      "significance_sigma": level, "engagements_s": [list(e) for e in engagements],
-                                     "evidence_needed": EVIDENCE_NEEDED,
+                                     "evidence_needed": needed,
                                      "engagement_segments_s": [[list(e) for e in seg] for seg in segments],
                                      "event_allowance_sigma": {c: list(a) if not isinstance(a, (int, float)) else [a]
                                                                for c, a in allowance.items()}},
