@@ -166,9 +166,9 @@ def _verdict(result: DiagnosisResult) -> list[str]:
         other = _best_other(result, chosen)
         if other is not None:
             need = _needed(result)
-            lines += ["", f"The best candidate, `{other.label}`, is {likelier(-other.score, 'the calibrated twin')}; "
-                          f"adding physics takes {times(need)} more likely ({need:g} BIC units"
-                          f"{_form_note(need)})."]
+            lines += ["", f"The best candidate, `{other.label}`, is {likelier(-other.score, 'the calibrated twin')} "
+                          f"({other.score:.1f} BIC units); adding physics takes {times(need)} more likely "
+                          f"({need:g} BIC units{_form_note(need)})."]
         return lines
     if v.kind is VerdictKind.UNEXPLAINED:
         model = (f"The twin, calibrated and with the library's best candidate `{chosen.label}`," if chosen.effects
