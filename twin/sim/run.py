@@ -200,6 +200,8 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
     torque0 = 0.0
     if spec.start == "steady":
         v0, torque0, f_rest = _steady(reduced, spec)
+        if spec.start_torque_Nm is not None:   # an open-loop drive's own torque at the start (not the steady one)
+            torque0 = spec.start_torque_Nm
         q0 = shaft_positions(reduced, spec, v0, torque0, f_rest)
         if q0 is not None:   # the shafts twisted to carry their steady torque
             d.qpos[plant.qadr] = q0
@@ -220,6 +222,7 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
     d.ctrl[plant.act_i] = ctrl.set_speed_rad_s
     d.ctrl[plant.act_load] = -spec.load_torque_Nm
     drive_u = drive_controls(spec, n_steps)
+    load_u = None if spec.load_profile is None else -spec.load_profile.at(np.arange(n_steps) * h)
     iv_u = drive_controls(replace(spec, drive_profile=None), n_steps) if syncs else None   # interventions alone
     ripple = [(model.jnt_dofadr[model.joint(r.member).id], model.jnt_qposadr[model.joint(r.member).id],
                r.amplitude_Nm, r.order) for r in spec.ripples]
@@ -313,6 +316,8 @@ def _run(spec, reduced, model, plant, d, warned, task) -> RunResult:
             apply_ripple()
         if road is not None:
             road.apply(d)
+        if load_u is not None:
+            d.ctrl[plant.act_load] = load_u[k]
         if n_sh:
             twist[k] = d.qpos[plant.shaft_q[:, 0]] - d.qpos[plant.shaft_q[:, 1]]
             twist_rate[k] = d.qvel[plant.shaft_dof[:, 0]] - d.qvel[plant.shaft_dof[:, 1]]

@@ -120,6 +120,10 @@ class RunSpec:
     drive_profile: DriveTorque | None = None    # the scenario's [drive]: a torque instead of the PI, whose
                                                 # shifts may synchronise (sync_to); a replayed torque overrides it
     preroll_s: float = 0.0                 # simulated before t = 0 in the initial gear, not recorded
+    load_profile: DriveTorque | None = None   # the load torque against time (replaces load_torque_Nm in the run;
+                                              # the steady start still holds load_torque_Nm)
+    start_torque_Nm: float | None = None   # a steady start's drive torque for the shafts' pre-twist (None: the
+                                           # torque that holds the set speed; an accelerating start gives its own)
     ripples: tuple[Ripple, ...] = ()
     static_ratio: float = 1.0              # a locked friction clutch holds up to this times its capacity
     friction_curve: FrictionCurve | None = None   # a slipping friction clutch's torque against its slip speed
