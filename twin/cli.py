@@ -19,7 +19,7 @@ import time
 
 from twin.commands import bench as bench_args
 from twin.commands.args import JOBS, SEED, finite_float, flag_of, positive_float, rig_list, whole
-from twin.commands.logs import add_log_command
+from twin.commands.log_diagnosis import add_log_commands
 from twin.commands.vehicle_logs import add_vehicle_log_args, vehicle_logs_command
 from twin.errors import EXIT_INPUT, EXIT_RUN, TwinInputError, TwinRunError, near_miss
 from twin.progress import NULL, Bars, Progress
@@ -413,7 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_args.add_arguments(be, writes)
     long_running(be)
 
-    add_log_command(command)
+    add_log_commands(command)
     command("list", cmd_list, "list the scenarios in scenarios/ and the models in models/")
     return p
 

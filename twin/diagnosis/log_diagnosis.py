@@ -15,13 +15,20 @@
    refitted in every segment. Their per-segment estimates theta_s +- sigma_s are tested for
    agreement by the chi-square sum (theta_s - theta_bar)^2 / sigma_s^2 about their weighted mean,
    on n - 1 degrees of freedom. Holding one parameter for the whole log costs exactly that
-   chi-square, so a variant's evidence for the log is D = sum_s D_s - chi2, and its BIC gain
-   D - k ln N_eff (N_eff all segments' effective samples). A variant appears in a segment where
+   chi-square, so a variant's evidence for the log is D = sum_s D_s - chi2; where the segments
+   disagree more than their errors allow (chi2 above its degrees of freedom), their errors are
+   scaled up by the Birge ratio, D divided by chi2 / dof (the Particle Data Group's scale factor
+   for inconsistent measurements). Its BIC gain is D - k ln N_eff (N_eff all segments' effective
+   samples). A variant appears in a segment where
    its own BIC gain there, D_s - k ln N_eff,s, reaches ``EVIDENCE_MIN``.
 4. **Verdict.** The variant of largest BIC gain if that reaches ``EVIDENCE_MIN`` (10, "very
    strong" on Kass and Raftery's scale), ``indistinguishable`` if the runner-up is within
-   ``TIE_MARGIN``; else ``none``. The calibration parameters are tested for agreement across
-   segments the same way.
+   ``TIE_MARGIN``; else ``none``. (A shared profile that peaks at an end of the parameter's range
+   gives the value there with an infinite sigma: the log asks for more than the range holds.) A
+   named effect must also be **replicated** on the held-out
+   shifts: fitted on the training shifts, it must lower their residual below the calibration's
+   alone, else the verdict is ``none`` (a model-form difference of a few shifts does not carry to
+   others). The calibration parameters are tested for agreement across segments the same way.
 5. **Held-out shifts** (:mod:`twin.diagnosis.log_heldout`): fitted on every other shift, the twin
    predicts the rest.
 """
@@ -35,7 +42,15 @@ import numpy as np
 from scipy.stats import chi2 as chi2_dist
 
 from twin.diagnosis import log_model as lm
-from twin.diagnosis.log_fit import Evaluator, SegmentFit, candidate_variants, screening_values, variant_key
+from twin.diagnosis.log_fit import (
+    Evaluator,
+    SegmentFit,
+    candidate_variants,
+    peak,
+    profile_grid,
+    screening_values,
+)
+from twin.diagnosis.params import free_params
 from twin.diagnosis.log_segments import cut_segments, read_log_data, segment_data
 from twin.diagnosis.result import Verdict, VerdictKind
 from twin.diagnosis.rules import EVIDENCE_MIN, TIE_MARGIN
@@ -118,13 +133,14 @@ class LogDiagnosis:
                     task.update(1, last=seg.label)
             ranked = self._rank_screened()
             top = [k for k, _ in ranked[:REFINE_TOP]]
-            with self.progress.task("refits", total=len(top) * len(self.fits), unit="refit") as task:
+            with self.progress.task("profiles", total=len(top) * len(self.fits), unit="profile") as task:
                 for key in top:
+                    r = dict(ranked)[key]
                     self.refined[key] = {}
                     for i, fit in self.fits.items():
-                        start = self.screened[i].get((key, ranked_values(ranked, key)))
-                        if start is not None:   # a timing effect is not screened in a steady stretch
-                            self.refined[key][i] = fit.refine(start)
+                        if (key, r["values"]) in self.screened[i]:   # a timing effect is not screened in a steady stretch
+                            self.refined[key][i] = fit.profile(r["id"], r["options"], dict(r["values"]),
+                                                               profile_grid(r["id"]))
                         task.update(1)
             candidates = [self._candidate(key) for key in top]
             candidates.sort(key=lambda c: -c["bic_gain"])
@@ -134,6 +150,11 @@ class LogDiagnosis:
 
             with self.progress.task("held-out shifts", total=None, unit="segment"):
                 held = heldout(self, verdict, calibration)
+            fitted, cal_only = held.get("mean_reduction_fitted"), held.get("mean_reduction_calibrated")
+            verdict["replicated"] = None if fitted is None or cal_only is None else bool(fitted > cal_only)
+            if verdict["replicated"] is False:   # not carried to the held-out shifts: no verdict
+                verdict = dict(self._verdict([]), named=verdict["verdict"].label, replicated=False)
+                calibration = self._calibration(verdict)
             self.overlay = self._overlay(verdict)
         finally:
             self.ev.close()
@@ -167,30 +188,41 @@ class LogDiagnosis:
         return sorted(best.items(), key=lambda kv: -kv[1]["bic_gain"])
 
     def _candidate(self, key: str) -> dict:
-        fits = self.refined[key]
-        any_fit = next(iter(fits.values()))
-        inst = any_fit.effects[0]
-        names = list(EFFECTS[inst.id].fit_params)
-        k = len(names)
+        """A refitted variant across segments (module docstring, 3.): its evidence profiles summed on
+        the shared grid, the cost of sharing one value (the consistency chi-square), the Birge scale,
+        the BIC gain; per segment its own best value and evidence."""
+        profiles = self.refined[key]
+        inst = next(iter(profiles.values()))[0].effects[0]
+        name = free_params(inst.id)[0]
+        p = EFFECTS[inst.id].param(name)
+        grid = np.array(profile_grid(inst.id))
+        x = np.log10(grid) if p.log else grid
+        k = len(EFFECTS[inst.id].fit_params)
         n_eff = sum(f.n_eff() for f in self.fits.values())
-        params, chi2_sum = {}, 0.0
-        for name in names:
-            c = consistency([(m.effects[0].values[name], m.param_std.get(name, math.nan)) for m in fits.values()])
-            params[name] = c
-            chi2_sum += c["chi2"] or 0.0
-        d_sum = float(sum(m.evidence for m in fits.values()))
-        per_seg = {}
-        appears = []
-        for i, m in fits.items():
-            g_s = m.evidence - k * math.log(max(self.fits[i].n_eff(), 2.0))
-            per_seg[i] = {"evidence": m.evidence, "bic_gain": g_s, "values": dict(m.effects[0].values),
-                          "std": dict(m.param_std)}
+        prof = {i: np.array([m.evidence for m in ms]) for i, ms in profiles.items()}
+        total = np.sum(list(prof.values()), axis=0)
+        g = int(np.argmax(total))
+        per_seg, appears, chi2 = {}, [], 0.0
+        for i, d in prof.items():
+            xs, ds, sig = peak(x, d)
+            chi2 += max(0.0, float(np.max(d)) - float(d[g]))
+            g_s = ds - k * math.log(max(self.fits[i].n_eff(), 2.0))
+            per_seg[i] = {"evidence": ds, "bic_gain": g_s, "at_shared": float(d[g]), "profile": d.tolist(),
+                          "values": {name: _value(p, xs)}, "std": {name: _std(p, xs, sig)}}
             if g_s >= EVIDENCE_MIN:
                 appears.append(i)
-        d_log = d_sum - chi2_sum
-        return {"key": key, "id": inst.id, "options": dict(inst.options), "k": k, "evidence_sum": d_sum,
-                "consistency_chi2": chi2_sum, "evidence": d_log, "bic_gain": d_log - k * math.log(max(n_eff, 2.0)),
-                "params": params, "segments": per_seg, "appears_in": appears}
+        dof = len(prof) - 1
+        scale = max(1.0, chi2 / dof) if dof > 0 else 1.0   # segments that disagree more than their errors allow
+        xv, dv, sig = peak(x, total / scale)
+        pv = float(chi2_dist.sf(chi2, dof)) if dof > 0 else None
+        params = {name: {"value": _value(p, xv), "std": _std(p, xv, sig), "chi2": chi2, "dof": dof, "p": pv,
+                         "n": len(prof), "agree": None if pv is None else bool(pv >= CONSISTENCY_ALPHA)}}
+        d_log = max(0.0, dv)
+        return {"key": key, "id": inst.id, "options": dict(inst.options), "k": k, "grid": grid.tolist(),
+                "shared_index": g, "evidence_sum": float(total[g]), "consistency_chi2": chi2, "consistency_dof": dof,
+                "scale": scale, "evidence": d_log, "bic_gain": d_log - k * math.log(max(n_eff, 2.0)),
+                "held": {n: v for n, v in inst.values.items() if n != name}, "params": params, "segments": per_seg,
+                "appears_in": appears}
 
     def _verdict(self, candidates: list[dict]) -> dict:
         best = candidates[0] if candidates else None
@@ -198,27 +230,28 @@ class LogDiagnosis:
             return {"verdict": Verdict(kind=VerdictKind.NONE), "candidate": None,
                     "margin": None if best is None else best["bic_gain"]}
         values = {n: p["value"] for n, p in best["params"].items() if p["value"] is not None}
-        inst = self._instance(best, values)
+        inst = self.instance(best, values)
         tied = tuple(c["key"] for c in candidates[1:] if best["bic_gain"] - c["bic_gain"] < TIE_MARGIN)
         kind = VerdictKind.INDISTINGUISHABLE if tied else VerdictKind.EFFECTS
         runner = candidates[1]["bic_gain"] if len(candidates) > 1 else None
         return {"verdict": Verdict(kind=kind, effects=(inst,), tied=tied), "candidate": best,
                 "margin": None if runner is None else best["bic_gain"] - runner}
 
-    def _instance(self, cand: dict, values: dict) -> EffectInstance:
+    def instance(self, cand: dict, values: dict) -> EffectInstance:
+        """The candidate's effect with ``values`` for its profiled parameter, its others as screened."""
         eff = EFFECTS[cand["id"]]
         vals = {}
         for p in eff.params:
-            v = values.get(p.name)
-            if v is None:
-                v = next(iter(self.refined[cand["key"]].values())).effects[0].values[p.name]
+            v = values.get(p.name, cand["held"].get(p.name, p.default))
             vals[p.name] = float(min(max(v, p.lower), p.upper))
         return check_instance(EffectInstance(cand["id"], vals, cand["options"]), self.layout, "diagnosis", cand["id"])
 
     def chosen(self, i: int, verdict: dict):
         """Segment i's fit under the verdict's model (the calibrated nominal twin for ``none``)."""
         cand = verdict["candidate"]
-        return self.fits[i].cal if cand is None else self.refined[cand["key"]].get(i, self.fits[i].cal)
+        if cand is None or i not in self.refined[cand["key"]]:
+            return self.fits[i].cal
+        return self.refined[cand["key"]][i][cand["shared_index"]]   # at the value the log shares
 
     def _calibration(self, verdict: dict) -> dict:
         """Every calibration parameter but the road (local to each segment) across segments: the
@@ -299,6 +332,7 @@ class LogDiagnosis:
                 "model": self.layout.name, "wall_time_s": wall, "simulations": self.ev.count,
                 "span_s": list(self.data.span_s), "event_source": self.data.events.source,
                 "verdict": v.label, "verdict_detail": v.to_json(), "verdict_margin": verdict["margin"],
+                "verdict_replicated": verdict.get("replicated"), "verdict_not_replicated": verdict.get("named"),
                 "verdict_candidate": verdict["candidate"]["key"] if verdict["candidate"] else None,
                 "evidence_min": EVIDENCE_MIN, "tie_margin": TIE_MARGIN, "consistency_alpha": CONSISTENCY_ALPHA,
                 "screened": [{"key": k, **{x: y for x, y in r.items() if x != "values"}, "values": dict(r["values"])}
@@ -306,8 +340,13 @@ class LogDiagnosis:
                 "heldout": held, "segments": segs, "notes": list(self.data.notes)}
 
 
-def ranked_values(ranked, key: str):
-    return next(r["values"] for k, r in ranked if k == key)
+def _value(p, x: float) -> float:
+    return float(10.0 ** x) if p.log else float(x)
+
+
+def _std(p, x: float, sig: float) -> float:
+    """A profile's 1 sigma in the parameter's own unit (from its fitting scale)."""
+    return float(10.0 ** x * math.log(10) * sig) if p.log and math.isfinite(sig) else float(sig)
 
 
 def diagnose_log(scenario, log_path, channels_path, *, jobs: int = 2, steady: bool = True, progress=None) -> dict:

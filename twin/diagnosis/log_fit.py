@@ -34,8 +34,7 @@ from twin.progress import NULL
 from twin.sim.workers import map_tasks, worker_pool
 
 CAL_STEP = 0.05         # forward-difference step of the calibration, in prior sigmas
-CAL_ITERS = 2           # Gauss-Newton iterations of the calibration
-REFINE_ITERS = 2        # ... of a candidate's refit
+CAL_ITERS = 4           # Gauss-Newton iterations of the calibration
 TRIAL_STEPS = (1.0, 0.5, 0.25)   # each iteration tries these shares of its Gauss-Newton step at once
 FAULT_RESIDUAL = 1e3    # a faulted run's normalized residual, per sample
 
@@ -111,6 +110,31 @@ class Evaluator:
         if len(tasks) == 1 or self.pool is None:
             return [lm.sim_task(t) for t in tasks]
         return map_tasks(self.pool, lm.sim_task, tasks)
+
+
+PROFILE_POINTS = 8       # a refitted variant's evidence profile: this many values across its first parameter's range
+
+
+def profile_grid(eid: str) -> list[float]:
+    """The values of a variant's evidence profile: PROFILE_POINTS across its first free parameter's
+    bounds, evenly on its fitting scale (log-spaced for a log parameter), every segment the same."""
+    p = EFFECTS[eid].param(free_params(eid)[0])
+    if p.log:
+        return [float(v) for v in np.geomspace(max(p.lower, 1e-12), p.upper, PROFILE_POINTS)]
+    return [float(v) for v in np.linspace(p.lower, p.upper, PROFILE_POINTS)]
+
+
+def peak(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """The maximum of a profile y(x) (an evidence in -2 ln L units) and its 1 sigma, where it has
+    fallen by 1: the parabola through the best point and its neighbours, (x, y, sigma); at an edge,
+    or where the profile is not curved down, the best point with an infinite sigma."""
+    j = int(np.argmax(y))
+    if 0 < j < len(x) - 1:
+        a, b, c = np.polyfit(x[j - 1:j + 2], y[j - 1:j + 2], 2)
+        if a < 0:
+            xv = float(min(max(-b / (2 * a), x[j - 1]), x[j + 1]))
+            return xv, float(max(np.polyval([a, b, c], xv), y[j])), float(math.sqrt(-1.0 / a))
+    return float(x[j]), float(y[j]), math.inf
 
 
 def screening_values(eid: str) -> list[dict]:
@@ -209,6 +233,20 @@ class SegmentFit:
         d = sum(self.n[q] / self.tau[q] * math.log(max(base.rss[q], 1e-300) / max(fit.rss[q], 1e-300)) for q in base.rss)
         return float(d + base.prior - fit.prior)
 
+    def sandwich(self, J: np.ndarray, prior: np.ndarray) -> np.ndarray:
+        """The covariance of fitted parameters from the Jacobian J of the normalized residual (rows in
+        signal order) and the priors' information ``prior``, each signal's rows correlated over its
+        autocorrelation time: A^-1 (sum_c tau_c J_c^T J_c + prior) A^-1, A = J^T J + prior."""
+        A = J.T @ J + prior
+        B = prior.copy()
+        i = 0
+        for q, n in self.n.items():
+            Jc = J[i:i + n]
+            B = B + self.tau[q] * (Jc.T @ Jc)
+            i += n
+        Ai = np.linalg.pinv(A)
+        return Ai @ B @ Ai
+
     def n_eff(self) -> float:
         return float(sum(self.n[q] / self.tau[q] for q in self.n))
 
@@ -251,14 +289,14 @@ class SegmentFit:
         self.base = self.candidate("none", [], sim)
         prior = np.diag(self.has_prior.astype(float))
         try:
-            cov = np.linalg.pinv(self.J.T @ self.J + prior) * max(self.tau.values())
+            cov = self.sandwich(self.J, prior)
             self.z_std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
         except (np.linalg.LinAlgError, ValueError):
             self.z_std = np.full(len(z), np.nan)
         return self.cal
 
     def calibration(self) -> dict:
-        """Each calibration parameter's value and 1 sigma (from the Jacobian, inflated by tau)."""
+        """Each calibration parameter's value and 1 sigma (:meth:`sandwich`, with the priors)."""
         out = {}
         for p, zi, si in zip(self.params, self.cal.z, self.z_std):
             v = p.value(zi)
@@ -305,54 +343,19 @@ class SegmentFit:
             out[(variant_key(eid, opts), tuple(sorted(vals.items())))] = self.candidate(variant_key(eid, opts), [inst], sim)
         return out
 
-    def refine(self, start: ModelFit, *, iters: int = REFINE_ITERS) -> ModelFit:
-        """Refit a single-effect candidate's free parameters (calibration re-adjusted linearly);
-        each parameter's 1 sigma from the Jacobian, inflated by tau."""
-        (inst,) = start.effects
-        eid = inst.id
-        free = [(0, n) for n in free_params(eid)]
-        fixed = [{k: v for k, v in inst.values.items() if k not in free_params(eid)}]
-        build = effects_builder([(eid, dict(inst.options))], free, fixed, self.layout)
-        ps = [EFFECTS[eid].param(n) for _, n in free]
-        lo = np.array([math.log10(p.lower) if p.log else p.lower for p in ps])
-        hi = np.array([math.log10(p.upper) if p.log else p.upper for p in ps])
-        z0 = np.array([math.log10(max(inst.values[p.name], p.lower)) if p.log else inst.values[p.name] for p in ps])
-        z0 = np.clip(z0, lo + 1e-12, hi - 1e-12)
-        steps = np.array([0.02 if p.log else 0.01 * (p.upper - p.lower) for p in ps])
-        output_only = EFFECTS[eid].output_only
-        cache = {}
+    def profile(self, eid: str, opts: dict, values: dict, grid: list[float]) -> list[ModelFit]:
+        """A variant's fit at every value of ``grid`` of its first free parameter (the others at
+        ``values``), the calibration re-adjusted linearly at each: its evidence profile."""
+        name = free_params(eid)[0]
+        insts = [check_instance(EffectInstance(eid, dict(values, **{name: float(v)}), opts), self.layout, "diagnosis",
+                                eid) for v in grid]
+        if EFFECTS[eid].output_only:
+            sims = [self.cal.sim] * len(insts)
+        else:
+            sims = self.ev.many([self.task(self.cal.z, [inst]) for inst in insts])
+        return [self.candidate(variant_key(eid, opts), [inst], sim) for inst, sim in zip(insts, sims)]
 
-        def runs(points):
-            todo = [p for p in points if tuple(np.round(p, 12)) not in cache]
-            effs = [build(p) for p in todo]
-            sims = [self.cal.sim] * len(todo) if output_only else self.ev.many([self.task(self.cal.z, e) for e in effs])
-            for p, e, sim in zip(todo, effs, sims):
-                cache[tuple(np.round(p, 12))] = (e, sim)
-            return [cache[tuple(np.round(p, 12))] for p in points]
-
-        def evaluate(points, ages):
-            out = []
-            for e, sim in runs(points):
-                res, a = self.residuals(sim, e, ages)
-                r = np.concatenate([res[q] for q in self.n])
-                out.append((r + self.J @ self._step(r), a))
-            return out
-
-        zf, _, jac = gauss_newton(evaluate, z0, lo, hi, steps, iters=iters)
-        ((effs, sim),) = runs([zf])
-        fit = self.candidate(start.key, effs, sim)
-        if fit.evidence < start.evidence:
-            return start
-        try:
-            cov = np.linalg.pinv(jac.T @ jac) * max(self.tau.values())
-            for j, p in enumerate(ps):
-                sd = math.sqrt(max(cov[j, j], 0.0))
-                fit.param_std[p.name] = float(effs[0].values[p.name] * math.log(10) * sd) if p.log else float(sd)
-        except (np.linalg.LinAlgError, ValueError):
-            pass
-        return fit
-
-    def _step(self, r: np.ndarray) -> np.ndarray:
+    def linear_step(self, r: np.ndarray) -> np.ndarray:
         z = self.cal.z
         sel = self.has_prior
         A = np.vstack([self.J, np.diag(sel.astype(float))[sel]])

@@ -2,18 +2,18 @@
 
 The log's shift segments are taken in time order, in pairs: the 1st and 2nd, 5th and 6th, ... and
 every steady stretch are **training**, the 3rd and 4th, 7th and 8th, ... **test** (pairs, so that
-a log whose shifts alternate up and down has both in each set). From the training segments alone come the
-log's calibration (each parameter's weighted mean over the segments that inform it, as
+a log whose shifts alternate up and down has both in each set). From the training segments alone
+come the log's calibration (each parameter's weighted mean over the segments that inform it, as
 :func:`twin.diagnosis.log_diagnosis.consistency` gives it; a clutch's map where no training
 segment moves it stays at its start), each signal's age (the median over the training shifts: a
 steady stretch, whose speeds change slowly, does not tell a signal's age from its start speed),
-and the verdict's effect
-(its parameters' weighted mean). A test segment is then run with those values and nothing fitted
-on it but its own parameters (:data:`twin.diagnosis.log_model.LOCAL_KINDS`: the road torque and its
-rate, the grade and the brake, and the start speed: no other segment can know them), by one
-Gauss-Newton step, each signal weighted alike. The **nominal twin** is run the same
-way with nominal values: the logged torque as it is (gain 1, offset 0), the layout's mass, each
-clutch's map at its start, each signal at half its largest age, no effect.
+and the verdict's effect (at the peak of their summed evidence profiles). A test segment is then
+run with those values and nothing fitted on it but its own parameters
+(:data:`twin.diagnosis.log_model.LOCAL_KINDS`: the road torque and its rate, the grade and the
+brake, and the start speed: no other segment can know them), by one Gauss-Newton step, each signal
+weighted alike. The **nominal twin** is run the same way with nominal values: the logged torque as
+it is (gain 1, offset 0), the layout's mass, each clutch's map at its start, each signal at half
+its largest age, no effect.
 
 Reported per compared signal, over all test samples: the residual RMS of the nominal twin, of the
 fitted calibration alone, and of the fitted twin with the verdict's effect; the reduction is
@@ -52,18 +52,21 @@ def _global_values(dx, train: list[int], names: list[str]) -> dict:
 
 
 def _effect(dx, verdict, train: list[int]):
-    from twin.diagnosis.log_diagnosis import consistency
+    """The verdict's effect at the peak of its training segments' summed profiles."""
+    from twin.diagnosis.log_fit import peak
+    from twin.effects import EFFECTS
 
     cand = verdict["candidate"]
     if cand is None:
         return None
-    fits = dx.refined[cand["key"]]
-    values = {}
-    for name in cand["params"]:
-        c = consistency([(fits[i].effects[0].values[name], fits[i].param_std.get(name, float("nan")))
-                         for i in train if i in fits])
-        values[name] = c["value"] if c["value"] is not None else cand["params"][name]["value"]
-    return dx._instance(cand, values)
+    (name,) = [n for n in cand["params"]]
+    p = EFFECTS[cand["id"]].param(name)
+    prof = [np.array(cand["segments"][i]["profile"]) for i in train if i in cand["segments"]]
+    if not prof:
+        return dx.instance(cand, {name: cand["params"][name]["value"]})
+    grid = np.array(cand["grid"])
+    xv, _, _ = peak(np.log10(grid) if p.log else grid, np.sum(prof, axis=0))
+    return dx.instance(cand, {name: float(10.0 ** xv) if p.log else xv})
 
 
 def _residual(sim, sd, ages: dict, effects=()) -> dict:
