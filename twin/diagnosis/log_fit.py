@@ -35,7 +35,7 @@ from twin.sim.workers import map_tasks, worker_pool
 
 CAL_STEP = 0.05         # forward-difference step of the calibration, in prior sigmas
 CAL_ITERS = 4           # Gauss-Newton iterations of the calibration
-TRIAL_STEPS = (1.0, 0.5, 0.25)   # each iteration tries these shares of its Gauss-Newton step at once
+TRIAL_STEPS = (1.0, 0.5, 0.25, 0.1)   # each iteration tries these shares of its Gauss-Newton step at once
 FAULT_RESIDUAL = 1e3    # a faulted run's normalized residual, per sample
 
 

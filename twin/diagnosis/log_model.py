@@ -145,7 +145,10 @@ def calibration_params(sd, layout, base_spec, *, local_only: bool = False) -> li
         kiss, slope = start_map(act)
         lo, hi = act[2], act[3]
         ks = KISS_SIGMA_SHARE * (hi - lo)
-        ps.append(Param(f"kiss:{c}", "kiss", c, kiss, ks, lo=(lo - kiss) / ks, hi=(hi - kiss) / ks))
+        # a dog's teeth meet where its sleeve waits: its kiss point is not below its dwell (the
+        # crossing of a lower one would be the sleeve's approach, long before it can lock)
+        floor = 0.0 if act[5] == "dog" and act[4] is not None else (lo - kiss) / ks
+        ps.append(Param(f"kiss:{c}", "kiss", c, kiss, ks, lo=floor, hi=(hi - kiss) / ks))
         if act[5] != "dog":
             ps.append(Param(f"slope:{c}", "slope", c, slope, SLOPE_SIGMA_LOG))
     return ps
