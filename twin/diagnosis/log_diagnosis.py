@@ -43,6 +43,7 @@ from scipy.stats import chi2 as chi2_dist
 
 from twin.diagnosis import log_model as lm
 from twin.diagnosis.log_fit import (
+    CAL_ITERS,
     Evaluator,
     SegmentFit,
     candidate_variants,
@@ -58,6 +59,7 @@ from twin.effects import EFFECTS, EffectInstance, check_instance
 from twin.progress import progress_of
 
 REFINE_TOP = 2           # variants refitted in every segment
+STEADY_ITERS = 2         # a steady stretch's calibration iterations (its few parameters are degenerate)
 CONSISTENCY_ALPHA = 0.01  # estimates disagree across segments below this p-value
 
 
@@ -104,7 +106,7 @@ class LogDiagnosis:
             self.skipped[seg.index] = "fewer than 8 samples of a compared signal"
             return
         fit = SegmentFit(sd, self.layout, self.scenario.spec, self.ev, ages=ages)
-        cal = fit.calibrate()
+        cal = fit.calibrate(iters=CAL_ITERS if seg.kind == "shift" else STEADY_ITERS)
         if cal.sim is None:
             self.skipped[seg.index] = "the nominal twin's run faulted or its clutches give no gear of the layout"
             return
@@ -119,7 +121,7 @@ class LogDiagnosis:
 
     def run(self) -> dict:
         t_start = time.perf_counter()
-        variants_ = candidate_variants(self.layout)
+        variants_ = candidate_variants(self.scenario.spec)
         self.ev = Evaluator(self.scenario, jobs=self.jobs)
         try:
             with self.progress.task("segments", total=len(self.segments), unit="segment") as task:

@@ -29,7 +29,7 @@ from twin.diagnosis import log_model as lm
 from twin.diagnosis.params import effects_builder, free_params
 from twin.diagnosis.noise import fit_ar
 from twin.diagnosis.stats import noise_sigma
-from twin.effects import EFFECTS, EffectInstance, check_instance, variants
+from twin.effects import EFFECTS, EffectInstance, apply_effects, check_instance, variants
 from twin.progress import NULL
 from twin.sim.workers import map_tasks, worker_pool
 
@@ -149,9 +149,21 @@ def screening_values(eid: str) -> list[dict]:
     return out
 
 
-def candidate_variants(layout) -> list[tuple[str, dict]]:
-    """Every effect of the library with every combination of its options, for ``layout``."""
-    return [(eid, opts) for eid, eff in EFFECTS.items() for opts in variants(eff, layout)]
+def candidate_variants(spec) -> list[tuple[str, dict]]:
+    """Every effect of the library with every combination of its options, for the run ``spec``
+    (a scenario's), but those whose physics leaves it unchanged or cannot be built on it (an inertia
+    error on a member without inertia of its own, a compliant coupling with no rotor to split off)."""
+    out = []
+    for eid, eff in EFFECTS.items():
+        for opts in variants(eff, spec.layout):
+            inst = check_instance(EffectInstance(eid, screening_values(eid)[-1], opts), spec.layout, "diagnosis", eid)
+            try:
+                changed = eff.output_only or apply_effects(spec, [inst]) != spec
+            except ValueError:
+                changed = False
+            if changed:
+                out.append((eid, opts))
+    return out
 
 
 def variant_key(eid: str, opts: dict) -> str:
