@@ -27,7 +27,7 @@ from scipy.optimize import lsq_linear
 
 from twin.diagnosis import log_model as lm
 from twin.diagnosis.params import effects_builder, free_params
-from twin.diagnosis.noise import fit_ar
+from twin.diagnosis.noise import MAX_ORDER, fit_ar
 from twin.diagnosis.stats import noise_sigma
 from twin.effects import EFFECTS, EffectInstance, apply_effects, check_instance, variants
 from twin.progress import NULL
@@ -47,7 +47,7 @@ def residual_time(r: np.ndarray) -> float:
     n = len(r)
     if n < 4 or float(np.var(r)) <= 0:
         return 1.0
-    tau = fit_ar(r).integrated_time()
+    tau = fit_ar(r, max_order=max(1, min(MAX_ORDER, n // 4))).integrated_time()   # lags shorter than the residual
     var = float(np.var(r))
     for b in (2, 3, 5, 8, 12, 20, 30, 50):
         m = n // b
