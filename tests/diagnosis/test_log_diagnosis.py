@@ -15,8 +15,7 @@ import numpy as np
 import pytest
 
 from twin.diagnosis import log_model as lm
-from twin.diagnosis.log_diagnosis import consistency
-from twin.diagnosis.log_fit import Evaluator, SegmentFit
+from twin.diagnosis.log_fit import Evaluator, SegmentFit, consistency
 from twin.diagnosis.log_segments import cut_segments, read_log_data, segment_data
 from twin.io.layouts import load_layout
 from twin.io.scenario import load_scenario
@@ -106,14 +105,14 @@ def test_consistency_is_the_weighted_chi_square():
 def test_torque_bias_recovered_in_one_shift(short):
     """One shift of the short log calibrated: the logged torque's gain and offset (the inverter's
     estimate, its bias in the key) within 3 sigma of the key, each sigma the fit's own (its Jacobian,
-    inflated by the residual's autocorrelation time)."""
+    each signal's rows correlated over its autocorrelation time)."""
     layout, data, answer, _ = short
     scenario = load_scenario("ev_vehicle_log")
     seg = next(s for s in cut_segments(data) if s.kind == "shift")
     ev = Evaluator(scenario, jobs=1)
     try:
         fit = SegmentFit(segment_data(data, seg), layout, scenario.spec, ev)
-        fit.calibrate()
+        fit.calibrate(iters=2)   # two Gauss-Newton iterations (the diagnosis takes four) hold it already
     finally:
         ev.close()
     cal = fit.calibration()

@@ -14,7 +14,7 @@ the answer key is opened afterwards, only to score. Per log:
   bank case does (:mod:`twin.diagnosis.benchmark`);
 - **the calibration against the key**: the torque estimate's gain and offset and the vehicle's
   mass, each as (fitted - true) / its 1 sigma, and whether the per-segment estimates agree
-  (the chi-square test of :func:`twin.diagnosis.log_diagnosis.consistency`);
+  (the chi-square test of :func:`twin.diagnosis.log_fit.consistency`);
 - **the held-out shifts**: the mean over signals of the residual RMS reduction against the nominal
   twin (:mod:`twin.diagnosis.log_heldout`);
 - the wall time, and per shift.

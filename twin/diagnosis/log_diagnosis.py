@@ -26,11 +26,13 @@
    ``TIE_MARGIN``; else ``none``. (A shared profile that peaks at an end of the parameter's range
    gives the value there with an infinite sigma: the log asks for more than the range holds.) A
    named effect must also be **replicated** on the held-out
-   shifts: fitted on the training shifts, it must lower their residual below the calibration's
-   alone, else the verdict is ``none`` (a model-form difference of a few shifts does not carry to
-   others). The calibration parameters are tested for agreement across segments the same way.
-5. **Held-out shifts** (:mod:`twin.diagnosis.log_heldout`): fitted on every other shift, the twin
-   predicts the rest.
+   shifts: at its value fitted on the training shifts, the held-out shifts' summed evidence for it
+   (from their profiles) must itself reach ``EVIDENCE_MIN`` in BIC gain, the naming rule out of
+   sample; else the verdict is ``none`` (a difference that only accumulates over many segments,
+   none of which shows it, or that a few shifts show and the others do not, is not named). The
+   calibration parameters are tested for agreement across segments the same way.
+5. **Held-out shifts** (:mod:`twin.diagnosis.log_heldout`): fitted on half the shifts, the twin
+   predicts the others.
 """
 
 from __future__ import annotations
@@ -44,15 +46,18 @@ from scipy.stats import chi2 as chi2_dist
 from twin.diagnosis import log_model as lm
 from twin.diagnosis.log_fit import (
     CAL_ITERS,
+    CONSISTENCY_ALPHA,
     Evaluator,
     SegmentFit,
     candidate_variants,
+    consistency,
     peak,
     profile_grid,
     screening_values,
 )
-from twin.diagnosis.params import free_params
+from twin.diagnosis.log_heldout import heldout
 from twin.diagnosis.log_segments import cut_segments, read_log_data, segment_data
+from twin.diagnosis.params import free_params
 from twin.diagnosis.result import Verdict, VerdictKind
 from twin.diagnosis.rules import EVIDENCE_MIN, TIE_MARGIN
 from twin.effects import EFFECTS, EffectInstance, check_instance
@@ -60,24 +65,6 @@ from twin.progress import progress_of
 
 REFINE_TOP = 2           # variants refitted in every segment
 STEADY_ITERS = 2         # a steady stretch's calibration iterations (its few parameters are degenerate)
-CONSISTENCY_ALPHA = 0.01  # estimates disagree across segments below this p-value
-
-
-def consistency(estimates: list[tuple[float, float]]) -> dict:
-    """The weighted mean of per-segment estimates (value, 1 sigma) and the chi-square test of their
-    agreement: {'value', 'std', 'chi2', 'dof', 'p', 'n', 'agree'}; estimates without a finite
-    positive sigma are left out."""
-    est = [(v, s) for v, s in estimates if math.isfinite(v) and math.isfinite(s) and s > 0]
-    if not est:
-        return {"value": None, "std": None, "chi2": None, "dof": 0, "p": None, "n": 0, "agree": None}
-    v = np.array([e[0] for e in est])
-    w = 1.0 / np.array([e[1] for e in est]) ** 2
-    mean = float(np.sum(w * v) / np.sum(w))
-    chi2 = float(np.sum(w * (v - mean) ** 2))
-    dof = len(est) - 1
-    p = float(chi2_dist.sf(chi2, dof)) if dof > 0 else None
-    return {"value": mean, "std": float(1.0 / math.sqrt(np.sum(w))), "chi2": chi2, "dof": dof, "p": p, "n": len(est),
-            "agree": None if p is None else bool(p >= CONSISTENCY_ALPHA)}
 
 
 class LogDiagnosis:
@@ -148,19 +135,36 @@ class LogDiagnosis:
             candidates.sort(key=lambda c: -c["bic_gain"])
             verdict = self._verdict(candidates)
             calibration = self._calibration(verdict)
-            from twin.diagnosis.log_heldout import heldout
-
             with self.progress.task("held-out shifts", total=None, unit="segment"):
                 held = heldout(self, verdict, calibration)
-            fitted, cal_only = held.get("mean_reduction_fitted"), held.get("mean_reduction_calibrated")
-            verdict["replicated"] = None if fitted is None or cal_only is None else bool(fitted > cal_only)
+            verdict["replication"] = self._replication(verdict, held)
+            verdict["replicated"] = None if verdict["replication"] is None else verdict["replication"]["replicated"]
             if verdict["replicated"] is False:   # not carried to the held-out shifts: no verdict
-                verdict = dict(self._verdict([]), named=verdict["verdict"].label, replicated=False)
+                verdict = dict(self._verdict([]), named=verdict["verdict"].label, replicated=False,
+                               replication=verdict["replication"])
                 calibration = self._calibration(verdict)
             self.overlay = self._overlay(verdict)
         finally:
             self.ev.close()
         return self._result(ranked, candidates, verdict, calibration, held, time.perf_counter() - t_start)
+
+    def _replication(self, verdict: dict, held: dict) -> dict | None:
+        """The named effect at its training value (held-out validation's) on the held-out shifts: their
+        summed evidence there, from their profiles, and its BIC gain, which must reach EVIDENCE_MIN
+        (the naming rule, out of sample); None without a named effect or a held-out shift."""
+        cand = verdict["candidate"]
+        test = [i for i in held.get("test", []) if cand is not None and i in cand["segments"]]
+        if cand is None or not test or held.get("effect") is None:
+            return None
+        (name,) = cand["params"]
+        p = EFFECTS[cand["id"]].param(name)
+        grid = np.array(cand["grid"])
+        theta = held["effect"]["values"][name]
+        x, xt = (np.log10(grid), math.log10(theta)) if p.log else (grid, theta)
+        d = float(sum(np.interp(xt, x, cand["segments"][i]["profile"]) for i in test))
+        n_eff = sum(self.fits[i].n_eff() for i in test)
+        gain = d - cand["k"] * math.log(max(n_eff, 2.0))
+        return {"segments": test, "value": theta, "evidence": d, "bic_gain": gain, "replicated": bool(gain >= EVIDENCE_MIN)}
 
     def _shift_ages(self) -> dict | None:
         """Every signal's age: its median over the diagnosed shifts (None without any)."""
@@ -335,6 +339,7 @@ class LogDiagnosis:
                 "span_s": list(self.data.span_s), "event_source": self.data.events.source,
                 "verdict": v.label, "verdict_detail": v.to_json(), "verdict_margin": verdict["margin"],
                 "verdict_replicated": verdict.get("replicated"), "verdict_not_replicated": verdict.get("named"),
+                "replication": verdict.get("replication"),
                 "verdict_candidate": verdict["candidate"]["key"] if verdict["candidate"] else None,
                 "evidence_min": EVIDENCE_MIN, "tie_margin": TIE_MARGIN, "consistency_alpha": CONSISTENCY_ALPHA,
                 "screened": [{"key": k, **{x: y for x, y in r.items() if x != "values"}, "values": dict(r["values"])}

@@ -24,12 +24,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import lsq_linear
+from scipy.stats import chi2 as chi2_dist
 
 from twin.diagnosis import log_model as lm
-from twin.diagnosis.params import effects_builder, free_params
 from twin.diagnosis.noise import MAX_ORDER, fit_ar
+from twin.diagnosis.params import free_params
 from twin.diagnosis.stats import noise_sigma
-from twin.effects import EFFECTS, EffectInstance, apply_effects, check_instance, variants
+from twin.effects import (
+    EFFECTS,
+    EffectInstance,
+    apply_effects,
+    check_instance,
+    variants,
+)
 from twin.progress import NULL
 from twin.sim.workers import map_tasks, worker_pool
 
@@ -37,6 +44,7 @@ CAL_STEP = 0.05         # forward-difference step of the calibration, in prior s
 CAL_ITERS = 4           # Gauss-Newton iterations of the calibration
 TRIAL_STEPS = (1.0, 0.5, 0.25, 0.1)   # each iteration tries these shares of its Gauss-Newton step at once
 FAULT_RESIDUAL = 1e3    # a faulted run's normalized residual, per sample
+CONSISTENCY_ALPHA = 0.01  # estimates disagree across segments below this p-value
 
 
 def residual_time(r: np.ndarray) -> float:
@@ -90,6 +98,23 @@ def gauss_newton(evaluate, z0, lo, hi, steps, *, iters: int):
         z, (f, ages), cost = trials[k], fs[k], costs[k]
         J = jacobian(z, f)
     return z, f, J
+
+
+def consistency(estimates: list[tuple[float, float]]) -> dict:
+    """The weighted mean of per-segment estimates (value, 1 sigma) and the chi-square test of their
+    agreement: {'value', 'std', 'chi2', 'dof', 'p', 'n', 'agree'}; estimates without a finite
+    positive sigma are left out."""
+    est = [(v, s) for v, s in estimates if math.isfinite(v) and math.isfinite(s) and s > 0]
+    if not est:
+        return {"value": None, "std": None, "chi2": None, "dof": 0, "p": None, "n": 0, "agree": None}
+    v = np.array([e[0] for e in est])
+    w = 1.0 / np.array([e[1] for e in est]) ** 2
+    mean = float(np.sum(w * v) / np.sum(w))
+    chi2 = float(np.sum(w * (v - mean) ** 2))
+    dof = len(est) - 1
+    p = float(chi2_dist.sf(chi2, dof)) if dof > 0 else None
+    return {"value": mean, "std": float(1.0 / math.sqrt(np.sum(w))), "chi2": chi2, "dof": dof, "p": p, "n": len(est),
+            "agree": None if p is None else bool(p >= CONSISTENCY_ALPHA)}
 
 
 class Evaluator:

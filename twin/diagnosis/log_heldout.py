@@ -4,7 +4,7 @@ The log's shift segments are taken in time order, in pairs: the 1st and 2nd, 5th
 every steady stretch are **training**, the 3rd and 4th, 7th and 8th, ... **test** (pairs, so that
 a log whose shifts alternate up and down has both in each set). From the training segments alone
 come the log's calibration (each parameter's weighted mean over the segments that inform it, as
-:func:`twin.diagnosis.log_diagnosis.consistency` gives it; a clutch's map where no training
+:func:`twin.diagnosis.log_fit.consistency` gives it; a clutch's map where no training
 segment moves it stays at its start), each signal's age (the median over the training shifts: a
 steady stretch, whose speeds change slowly, does not tell a signal's age from its start speed),
 and the verdict's effect (at the peak of their summed evidence profiles). A test segment is then
@@ -25,14 +25,14 @@ from __future__ import annotations
 import numpy as np
 
 from twin.diagnosis import log_model as lm
+from twin.diagnosis.log_fit import consistency, peak
 from twin.diagnosis.log_segments import segment_data
+from twin.effects import EFFECTS
 
 LOCAL_STEP = 1.0    # the local parameters' forward-difference step, in their fitting scale
 
 
 def _global_values(dx, train: list[int], names: list[str]) -> dict:
-    from twin.diagnosis.log_diagnosis import consistency
-
     rows: dict[str, list] = {}
     for i in train:
         fit = dx.fits[i]
@@ -53,9 +53,6 @@ def _global_values(dx, train: list[int], names: list[str]) -> dict:
 
 def _effect(dx, verdict, train: list[int]):
     """The verdict's effect at the peak of its training segments' summed profiles."""
-    from twin.diagnosis.log_fit import peak
-    from twin.effects import EFFECTS
-
     cand = verdict["candidate"]
     if cand is None:
         return None
