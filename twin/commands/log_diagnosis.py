@@ -51,7 +51,7 @@ def cmd_diagnose_log(args, progress) -> int:
     result = diagnose_log_to_folder(load_scenario(args.scenario), args.log, args.channels, args.out, jobs=args.jobs,
                                     force=args.force, progress=progress)
     shifts = sum(1 for s in result["segments"] if s["kind"] == "shift")
-    held = result["heldout"].get("mean_reduction_fitted", result["heldout"].get("mean_reduction_calibrated"))
+    held = result["heldout"].get("mean_reduction_fitted" if result["verdict_candidate"] else "mean_reduction_calibrated")
     print(f"verdict: {result['verdict']} ({len(result['segments'])} segments, {shifts} shifts, "
           f"{result['wall_time_s']:.1f} s); held-out shifts: "
           f"{'-' if held is None else f'{100 * held:.0f}%'} lower residual RMS than the nominal twin; wrote "

@@ -97,7 +97,7 @@ def score_log(result: dict, answer: dict, signature_sigma: float, nominal_mass_k
             "verdict_params_agree": all(p["agree"] is not False for p in cand["params"].values()) if cand else None,
             "gain_z": _z(cal.get("gain"), est["gain"]), "offset_z": _z(cal.get("offset_Nm"), est["offset_Nm"]),
             "mass_z": mass, "calibration_agree": {k: v["agree"] for k, v in cal.items() if v.get("agree") is not None},
-            "heldout_reduction": held.get("mean_reduction_fitted", held.get("mean_reduction_calibrated")),
+            "heldout_reduction": held.get("mean_reduction_fitted") if cand else held.get("mean_reduction_calibrated"),
             "heldout_reduction_calibrated": held.get("mean_reduction_calibrated"),
             "shifts": n_shifts, "shifts_key": len(answer["shifts"]), "segments": len(result["segments"]),
             "wall_time_s": result["wall_time_s"], "wall_per_shift_s": result["wall_time_s"] / max(n_shifts, 1)}

@@ -127,7 +127,8 @@ class LogDiagnosis:
                     r = dict(ranked)[key]
                     self.refined[key] = {}
                     for i, fit in self.fits.items():
-                        if (key, r["values"]) in self.screened[i]:   # a timing effect is not screened in a steady stretch
+                        # a timing effect is not screened in a steady stretch
+                        if (key, r["values"]) in self.screened[i]:
                             self.refined[key][i] = fit.profile(r["id"], r["options"], dict(r["values"]),
                                                                profile_grid(r["id"]))
                         task.update(1)
@@ -164,7 +165,8 @@ class LogDiagnosis:
         d = float(sum(np.interp(xt, x, cand["segments"][i]["profile"]) for i in test))
         n_eff = sum(self.fits[i].n_eff() for i in test)
         gain = d - cand["k"] * math.log(max(n_eff, 2.0))
-        return {"segments": test, "value": theta, "evidence": d, "bic_gain": gain, "replicated": bool(gain >= EVIDENCE_MIN)}
+        return {"segments": test, "value": theta, "evidence": d, "bic_gain": gain,
+                "replicated": bool(gain >= EVIDENCE_MIN)}
 
     def _shift_ages(self) -> dict | None:
         """Every signal's age: its median over the diagnosed shifts (None without any)."""

@@ -267,7 +267,8 @@ class SegmentFit:
 
     def evidence(self, fit: ModelFit) -> float:
         base = self.base
-        d = sum(self.n[q] / self.tau[q] * math.log(max(base.rss[q], 1e-300) / max(fit.rss[q], 1e-300)) for q in base.rss)
+        d = sum(self.n[q] / self.tau[q] * math.log(max(base.rss[q], 1e-300) / max(fit.rss[q], 1e-300))
+                for q in base.rss)
         return float(d + base.prior - fit.prior)
 
     def sandwich(self, J: np.ndarray, prior: np.ndarray) -> np.ndarray:
@@ -371,13 +372,15 @@ class SegmentFit:
     def screen_all(self, jobs: list[tuple[str, dict, dict]]) -> dict[tuple, ModelFit]:
         """Every (effect id, options, values) of ``jobs`` at the calibration, re-adjusted linearly:
         (variant key, sorted values) -> its fit. An effect on measured channels alone needs no run."""
-        insts = [check_instance(EffectInstance(eid, vals, opts), self.layout, "diagnosis", eid) for eid, opts, vals in jobs]
+        insts = [check_instance(EffectInstance(eid, vals, opts), self.layout, "diagnosis", eid)
+                 for eid, opts, vals in jobs]
         physics = [inst for inst in insts if not EFFECTS[inst.id].output_only]
         sims = iter(self.ev.many([self.task(self.cal.z, [inst]) for inst in physics]))
         out = {}
         for (eid, opts, vals), inst in zip(jobs, insts):
             sim = self.cal.sim if EFFECTS[eid].output_only else next(sims)
-            out[(variant_key(eid, opts), tuple(sorted(vals.items())))] = self.candidate(variant_key(eid, opts), [inst], sim)
+            key = variant_key(eid, opts)
+            out[(key, tuple(sorted(vals.items())))] = self.candidate(key, [inst], sim)
         return out
 
     def profile(self, eid: str, opts: dict, values: dict, grid: list[float]) -> list[ModelFit]:

@@ -16,7 +16,8 @@ it is (gain 1, offset 0), the layout's mass, each clutch's map at its start, eac
 its largest age, no effect.
 
 Reported per compared signal, over all test samples: the residual RMS of the nominal twin, of the
-fitted calibration alone, and of the fitted twin with the verdict's effect; the reduction is
+fitted calibration alone (its signals at the calibration's own ages), and of the fitted twin with
+the verdict's effect (at the ages its fits have beside the effect's delays); the reduction is
 1 - RMS_fitted / RMS_nominal, and its mean over signals.
 """
 
@@ -90,18 +91,20 @@ def heldout(dx, verdict, calibration) -> dict:
     values = _global_values(dx, train, names)
     timed = [i for i in train if dx.segments[i].kind == "shift"]   # a steady stretch does not time a signal
     qs = {q for i in timed for q in dx.fits[i].cal.ages}
-    ages = {q: float(np.median([dx.chosen(i, verdict).ages[q] for i in timed])) for q in qs}
+    ages = {q: float(np.median([dx.fits[i].cal.ages[q] for i in timed])) for q in qs}   # the calibration's own
     inst = _effect(dx, verdict, train)
     models = {"nominal": ({}, [], None), "calibrated": (values, [], ages)}
-    if inst is not None:
-        models["fitted"] = (values, [inst], ages)
+    if inst is not None:   # the ages beside the effect's delays, as its fits have them
+        models["fitted"] = (values, [inst], {q: float(np.median([dx.chosen(i, verdict).ages[q] for i in timed]))
+                                            for q in qs})
     sds = {i: segment_data(dx.data, dx.segments[i]) for i in test}
     local = {i: lm.calibration_params(sds[i], dx.layout, dx.scenario.spec, local_only=True) for i in test}
 
     def task(i, m, z):
         return (sds[i], dict(models[m][0], **lm.values_of(local[i], z)), [e.to_json() for e in models[m][1]])
 
-    jobs = [(i, m, j) for i in test for m in models for j in range(-1, len(local[i]))]   # j: the local parameter stepped
+    # j: the local parameter stepped (-1: none)
+    jobs = [(i, m, j) for i in test for m in models for j in range(-1, len(local[i]))]
     steps = {(i, m, j): np.eye(len(local[i]))[j] * LOCAL_STEP if j >= 0 else np.zeros(len(local[i]))
              for i, m, j in jobs}
     sims = dict(zip(jobs, dx.ev.many([task(i, m, steps[(i, m, j)]) for i, m, j in jobs])))
@@ -135,6 +138,7 @@ def heldout(dx, verdict, calibration) -> dict:
     rms = {m: {q: float(np.sqrt(np.mean(np.concatenate(xs) ** 2))) for q, xs in by_q.items()}
            for m, by_q in pooled.items()}
     out = {"train": train, "test": test, "values": values, "ages_s": ages,
+           "ages_fitted_s": models["fitted"][2] if "fitted" in models else None,
            "effect": None if inst is None else inst.to_json(), "rms_rad_s": rms, "segments": rows}
     for m in models:
         if m == "nominal" or not rms.get(m) or not rms.get("nominal"):

@@ -136,7 +136,8 @@ def calibration_params(sd, layout, base_spec, *, local_only: bool = False) -> li
     start = Param("start_rad_s", "start", None, 0.0, start_sigma(sd))
     if local_only:
         return [road, rate, start]
-    ps = [Param("gain", "gain", None, 1.0, GAIN_SIGMA), Param("offset_Nm", "offset", None, 0.0, OFFSET_SIGMA_SHARE * t_max)]
+    ps = [Param("gain", "gain", None, 1.0, GAIN_SIGMA),
+          Param("offset_Nm", "offset", None, 0.0, OFFSET_SIGMA_SHARE * t_max)]
     if layout.vehicle is not None:
         ps.append(Param("mass", "mass", None, 1.0, MASS_SIGMA, lo=-3.0, hi=3.0))
     ps += [road, rate, start]
@@ -233,7 +234,8 @@ def segment_spec(base_spec, sd, values: dict, effects=()):
     """The twin's run over segment ``sd`` with calibration ``values`` and ``effects``."""
     layout = base_spec.layout
     if layout.vehicle is not None:
-        layout = replace(layout, vehicle=replace(layout.vehicle, mass_kg=layout.vehicle.mass_kg * values.get("mass", 1.0)))
+        mass = layout.vehicle.mass_kg * values.get("mass", 1.0)
+        layout = replace(layout, vehicle=replace(layout.vehicle, mass_kg=mass))
     params = base_spec.params
     dogs = {c.slip_window: DOG_WINDOW_OPEN_RAD_S for c in layout.clutches if c.engagement == "dog"}
     if dogs:

@@ -126,7 +126,8 @@ class LogSegment:
 
 
 def _series(q) -> Series:
-    return Series(q.key, np.asarray(q.time_s, dtype=float), np.asarray(q.values, dtype=float), float(q.hold_s), q.signal)
+    return Series(q.key, np.asarray(q.time_s, dtype=float), np.asarray(q.values, dtype=float), float(q.hold_s),
+                  q.signal)
 
 
 def dwell_of(x: np.ndarray, t: np.ndarray, lo: float, hi: float) -> float | None:
