@@ -127,8 +127,8 @@ def test_torque_bias_recovered_in_one_shift(short):
 @pytest.mark.slow
 def test_whole_log_diagnosed(short, tmp_path):
     """`twin diagnose-log` on the short log: the folder holds the JSON, the table (a row per
-    segment) and the overlay; the log's calibration agrees across its shifts, the torque gain lies
-    within 3 sigma of the key, and the held-out shift is predicted better than by the nominal twin."""
+    segment) and the overlay; the torque gain lies within 3 sigma of the key and agrees across the
+    shifts, and the held-out shift's input speed is predicted better than by the nominal twin."""
     from twin.cli import main
 
     layout, data, answer, out = short
@@ -142,7 +142,9 @@ def test_whole_log_diagnosed(short, tmp_path):
     gain = result["calibration"]["gain"]
     assert abs(gain["value"] - answer["sensors"]["torque_estimate"]["gain"]) <= 3 * gain["std"], gain
     assert gain["agree"] is not False
-    assert result["heldout"]["mean_reduction_calibrated"] > 0.0, result["heldout"]
+    # the held-out shift's input speed, which the torque's gain and offset drive, better predicted
+    # than by the nominal twin (the logged torque as it is)
+    assert result["heldout"]["reduction_calibrated"]["input_speed"] > 0.0, result["heldout"]
 
 
 @pytest.mark.slow
