@@ -413,7 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_args.add_arguments(be, writes)
     long_running(be)
 
-    add_commands(command)   # twin log, twin fleet, twin sweep
+    add_commands(command)   # twin log, diagnose-log, benchmark-logs, fleet, sweep
     command("list", cmd_list, "list the scenarios in scenarios/ and the models in models/")
     return p
 
