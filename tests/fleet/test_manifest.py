@@ -82,3 +82,98 @@ def test_command_line_refuses_a_bad_manifest_before_any_work(recs, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"twin: error: {m}: line 3 unit:")
     assert "dask" not in err and not out.exists()
+
+
+# ----- logs with their channel maps -------------------------------------------------------------------
+LOG_SCENARIO = "ev_vehicle_log"   # models/ev_two_speed_vehicle
+
+
+def _map(clutch: str) -> str:
+    return ('[signals.input_speed]\nname = "InSpeed"\nunit = "rpm"\n'
+            f'[signals.clutch_position.{clutch}]\nname = "Pos"\nunit = "%"\n')
+
+
+@pytest.fixture
+def logs(recs):
+    """An MDF4 file (its identification block: what the manifest reads of it), a multi-rate CSV, a
+    file named .mf4 that is not MDF, a channel map of the layout's first clutch and one of a clutch
+    the layout has not."""
+    from twin.io.layouts import load_layout
+    from twin.io.scenario import load_scenario
+
+    layout = load_scenario(LOG_SCENARIO).layout
+    assert layout.name == load_layout(layout.name).name
+    (recs / "v.mf4").write_bytes(b"MDF     4.10    " + bytes(48))
+    (recs / "w.csv").write_text("time [s],InSpeed [rpm],Pos [%]\n0,1,2\n")
+    (recs / "bad.mf4").write_text("not an MDF file\n")
+    (recs / "v.channels.toml").write_text(_map(layout.clutches[0].name))
+    (recs / "c9.channels.toml").write_text(_map("C9"))
+    return recs
+
+
+def test_logs_beside_recordings(logs):
+    """A log with its channel map is an entry as a recording is, in both formats; the TOML's top
+    ``channels`` is every log's, its ``drive`` every recording's only."""
+    c = read_manifest(_csv(logs, "unit,recording,log,channels,scenario\nU1,a.csv,,,bench_base\n"
+                                 f"V1,,v.mf4,v.channels.toml,{LOG_SCENARIO}\nV2,,w.csv,v.channels.toml,{LOG_SCENARIO}\n"))
+    t = logs / "fleet.toml"
+    t.write_text(f'drive = "torque"\nchannels = "v.channels.toml"\n[[recordings]]\nunit = "U1"\nrecording = "a.csv"\n'
+                 'scenario = "bench_base"\ndrive = "controller"\n'
+                 f'[[recordings]]\nunit = "V1"\nlog = "v.mf4"\nscenario = "{LOG_SCENARIO}"\n'
+                 f'[[recordings]]\nunit = "V2"\nlog = "w.csv"\nchannels = "v.channels.toml"\nscenario = "{LOG_SCENARIO}"\n')
+    m = read_manifest(t)
+
+    def strip(man):
+        return [(e.unit, e.recording, e.log, e.channels, e.scenario, e.drive, e.is_log) for e in man.entries]
+    assert strip(c) == strip(m)
+    u1, v1, v2 = c.entries
+    assert not u1.is_log and u1.source == (logs / "a.csv").resolve() and u1.channels is None
+    assert v1.is_log and v1.recording is None and v1.source == (logs / "v.mf4").resolve()
+    assert v2.channels == (logs / "v.channels.toml").resolve() and len(c.scenarios) == 2
+
+
+LOG_HEAD = "unit,recording,log,channels,scenario,drive\n"
+
+
+@pytest.mark.parametrize("row,field,expected", [
+    (f"U1,a.csv,v.mf4,v.channels.toml,{LOG_SCENARIO},", "line 2 log", "given with a recording too"),
+    (f"U1,,,v.channels.toml,{LOG_SCENARIO},", "line 2 recording", "or a log with its channel map"),
+    (f"U1,,nope.mf4,v.channels.toml,{LOG_SCENARIO},", "line 2 log", "no such file 'nope.mf4'"),
+    (f"U1,,bad.mf4,v.channels.toml,{LOG_SCENARIO},", "line 2 log", "MDF identification block"),
+    (f"U1,,v.mf4,,{LOG_SCENARIO},", "line 2 channels", "missing or empty; expected the log's channel map"),
+    (f"U1,,v.mf4,nope.toml,{LOG_SCENARIO},", "line 2 channels", "no such file 'nope.toml'"),
+    (f"U1,,v.mf4,c9.channels.toml,{LOG_SCENARIO},", "line 2 channels", "signals.clutch_position.C9"),
+    ("U1,,v.mf4,v.channels.toml,bench_base,", "line 2 channels", "signals.clutch_position."),   # another layout's
+    (f"U1,,v.mf4,v.channels.toml,{LOG_SCENARIO},torque", "line 2 drive", "only with a recording"),
+    ("U1,a.csv,,v.channels.toml,bench_base,", "line 2 channels", "only beside a log"),
+])
+def test_bad_log_entry(logs, row, field, expected):
+    """Each fault of a log's entry is one line naming the manifest and the field: the channel map's
+    own message (its file and field) where the map does not fit the scenario's layout."""
+    p = _csv(logs, LOG_HEAD + row + "\n")
+    with pytest.raises(TwinInputError) as e:
+        read_manifest(p)
+    msg = str(e.value)
+    assert e.value.field == field and expected in e.value.expected and "\n" not in msg, msg
+    assert msg.startswith(f"{p}: {field}: "), msg
+
+
+def test_bad_log_toml_and_header(logs):
+    t = logs / "fleet.toml"
+    t.write_text(f'[[recordings]]\nunit = "V1"\nlog = "v.mf4"\nscenario = "{LOG_SCENARIO}"\n')
+    with pytest.raises(TwinInputError) as e:
+        read_manifest(t)
+    assert e.value.field == "recordings[0] channels", str(e.value)
+    with pytest.raises(TwinInputError) as e:
+        read_manifest(_csv(logs, f"unit,channels,scenario\nU1,v.channels.toml,{LOG_SCENARIO}\n"))
+    assert e.value.field == "line 1" and "no 'recording' or 'log' column" in e.value.expected
+
+
+def test_command_line_refuses_a_bad_log_before_any_work(logs, capsys):
+    out = logs / "out"
+    m = _csv(logs, f"unit,log,channels,scenario\nV1,v.mf4,v.channels.toml,{LOG_SCENARIO}\n"
+                   f"V2,v.mf4,c9.channels.toml,{LOG_SCENARIO}\n")
+    assert main(["fleet", "diagnose", str(m), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"twin: error: {m}: line 3 channels:"), err
+    assert "dask" not in err and not out.exists()

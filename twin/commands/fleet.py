@@ -17,7 +17,7 @@ EXIT_INTERRUPTED = 130   # as the command line's own Ctrl-C (128 + SIGINT)
 DEFAULT_WORKERS = 2
 SWEEP_HELP = "run a scenario over a design of its fields (clutch capacity, ramps, torque intervention, load); " \
              "one row per run with the shift-quality metrics, and the trade-offs with their Pareto fronts"
-FLEET_HELP = "batches over a fleet on Dask: diagnose every recording of a manifest; measure what a batch costs"
+FLEET_HELP = "batches over a fleet on Dask: diagnose every recording and log of a manifest; measure what a batch costs"
 
 
 def _cluster_args(c) -> None:
@@ -42,17 +42,18 @@ def add_commands(command) -> None:
     ``command(name, func, help)``."""
     f = command("fleet", cmd_fleet, FLEET_HELP)
     sub = f.add_subparsers(dest="fleet_command", required=True, metavar="SUBCOMMAND",
-                           help="diagnose (a manifest's recordings) or bench (what a batch costs)")
+                           help="diagnose (a manifest's recordings and logs) or bench (what a batch costs)")
 
     def subcommand(name: str, func, help_text: str):
         c = sub.add_parser(name, help=help_text, description=help_text, formatter_class=f.formatter_class)
         c.set_defaults(func=func)
         return c
 
-    d = subcommand("diagnose", cmd_fleet_diagnose, "diagnose every recording of a manifest (one Dask task each); "
-                   "a results table and the fleet's report")
-    d.add_argument("manifest", help="the manifest: a CSV (unit,recording,scenario[,validate,drive]) or a TOML file "
-                   "with [[recordings]] (docs/fleet.md)")
+    d = subcommand("diagnose", cmd_fleet_diagnose, "diagnose every recording (as twin diagnose) and every log with "
+                   "its channel map (as twin diagnose-log) of a manifest, one Dask task each; a results table and the "
+                   "fleet's report")
+    d.add_argument("manifest", help="the manifest: a CSV (unit,recording,scenario[,validate,drive] or "
+                   "unit,log,channels,scenario) or a TOML file with [[recordings]] (docs/fleet.md)")
     _batch_args(d, "twin fleet diagnose")
     b = subcommand("bench", cmd_fleet_bench, "measure a batch's throughput at 1 and 2 workers and Dask's overhead "
                    "per task against a direct call, on a sweep of real twin runs; extrapolate to more workers")
@@ -113,7 +114,9 @@ def cmd_fleet_diagnose(args, progress) -> int:
         return _interrupted(args.out, progress)
     o, rep = done.outcome, done.report
     verdicts = ", ".join(f"{v} {n}" for v, n in rep["verdicts"].items()) or "none diagnosed"
-    print(f"{len(done.rows)} recording(s): {verdicts}; {len(rep['errors'])} error(s), {len(rep['outliers'])} outlier(s) "
+    logs = rep.get("logs", 0)
+    what = f"{len(done.rows) - logs} recording(s) and {logs} log(s)" if logs else f"{len(done.rows)} recording(s)"
+    print(f"{what}: {verdicts}; {len(rep['errors'])} error(s), {len(rep['outliers'])} outlier(s) "
           f"(> {rep['outlier_sigma']:g} robust sigma); {o.computed} diagnosed, {o.reused} reused, in {o.wall_s:.1f} s; "
           f"wrote {args.out}/results.parquet, results.csv, report.json, report.md and {len(done.files) - 4} plot(s) "
           f"(finished tasks in {args.out}/tasks, {MARKER})")

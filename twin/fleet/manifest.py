@@ -1,24 +1,37 @@
-"""A fleet manifest: the recordings to diagnose, each with its unit and its scenario.
+"""A fleet manifest: the recordings and measurement logs to diagnose, each with its unit and its
+scenario.
 
-CSV (a header row, then one row per recording; ``#`` starts a comment line)::
+CSV (a header row, then one row per recording or log; ``#`` starts a comment line)::
 
     unit,recording,scenario
     U-0001,recordings/u0001.csv,bench_base
     U-0002,recordings/u0002.csv,scenarios/bench_hot.toml
 
-TOML (``scenario`` and ``drive`` at the top are every recording's unless it gives its own)::
+    unit,log,channels,scenario
+    V-0001,logs/v0001.mf4,logs/v0001.channels.toml,ev_vehicle_log
+
+TOML (``scenario`` at the top is every entry's unless it gives its own, ``drive`` every
+recording's, ``channels`` every log's)::
 
     scenario = "bench_base"
     [[recordings]]
     unit = "U-0001"
     recording = "recordings/u0001.csv"
+    [[recordings]]
+    unit = "V-0001"
+    log = "logs/v0001.mf4"
+    channels = "logs/v0001.channels.toml"
+    scenario = "ev_vehicle_log"
 
-Fields: ``unit`` (the unit's id, unique in the manifest), ``recording`` (a recording CSV,
-docs/recordings.md), ``scenario`` (a scenario file or the name of one in scenarios/), and optional
-``validate`` (a held-out recording of the same unit) and ``drive`` (``controller`` or ``torque``).
-Paths are relative to the manifest's folder. Everything is checked before any work: the fields,
-the units, that each recording is a file, and each scenario (loaded once). A recording's content
-is read by its task: a bad one is that row's error, not the manifest's.
+Fields: ``unit`` (the unit's id, unique in the manifest), either ``recording`` (a recording CSV,
+docs/recordings.md) or ``log`` (a measurement log, MDF4 or multi-rate CSV, docs/logs.md) with
+``channels`` (its channel map), ``scenario`` (a scenario file or the name of one in scenarios/),
+and for a recording the optional ``validate`` (a held-out recording of the same unit) and
+``drive`` (``controller`` or ``torque``). Paths are relative to the manifest's folder. Everything
+is checked before any work: the fields, the units, that each recording or log is a file (a log by
+the log reader's own first checks, twin.io.logs.check_log_file), each scenario (loaded once) and
+each channel map against its scenario's layout (twin.io.channel_map.read_channel_map). What a
+recording or a log records is read by its task: a bad one is that row's error, not the manifest's.
 """
 
 from __future__ import annotations
@@ -30,26 +43,47 @@ from pathlib import Path
 
 from twin.diagnosis.experiment import DRIVES
 from twin.errors import TwinInputError, near_miss
+from twin.io.channel_map import read_channel_map
 from twin.io.config import read_toml
+from twin.io.logs import check_log_file
 from twin.io.scenario import Scenario, load_scenario, resolve_scenario_path
 
-FIELDS = ("unit", "recording", "scenario", "validate", "drive")
-REQUIRED = ("unit", "recording", "scenario")
-TOML_TOP = ("scenario", "drive", "recordings")
+FIELDS = ("unit", "recording", "log", "channels", "scenario", "validate", "drive")
+REQUIRED = ("unit", "scenario")
+SOURCES = ("recording", "log")                 # an entry gives exactly one
+RECORDING_ONLY = ("validate", "drive")         # fields of a recording's diagnosis (twin diagnose)
+LOG_ONLY = ("channels",)                       # fields of a log's (twin diagnose-log)
+TOML_TOP = ("scenario", "drive", "channels", "recordings")
 MAX_UNIT_CHARS = 200
-_WHAT = "a fleet manifest: a CSV with a header row unit,recording,scenario or a TOML file with [[recordings]]"
+_WHAT = ("a fleet manifest: a CSV with a header row unit,recording,scenario (or unit,log,channels,scenario) or a "
+         "TOML file with [[recordings]]")
+_EXPECT = {"unit": "the unit's id", "scenario": "a scenario file or a name in scenarios/",
+           "recording": "a recording CSV, or a log with its channel map (log, channels)",
+           "channels": "the log's channel map (a TOML file, docs/logs.md)"}
+LOG_WHAT = "a measurement log: an MDF4 file (.mf4) or a multi-rate CSV"
 
 
 @dataclass(frozen=True)
 class Entry:
-    """One recording of the fleet, its paths resolved."""
+    """One recording or log of the fleet, its paths resolved."""
 
     unit: str
-    recording: Path
+    recording: Path | None  # None for a log
     scenario: Path
     validate: Path | None = None
     drive: str = "controller"
     row: str = ""           # where the manifest gives it ("line 3", "recordings[2]"), for messages
+    log: Path | None = None
+    channels: Path | None = None   # the log's channel map
+
+    @property
+    def is_log(self) -> bool:
+        return self.log is not None
+
+    @property
+    def source(self) -> Path:
+        """The file diagnosed: the log or the recording."""
+        return self.log if self.log is not None else self.recording
 
 
 @dataclass(frozen=True)
@@ -80,7 +114,10 @@ def _rows_csv(path: Path, text: str) -> list[tuple[str, dict]]:
     for r in REQUIRED:
         if r not in header:
             raise TwinInputError(str(path), f"line {first_no}", f"no '{r}' column; expected columns "
-                                 f"{', '.join(REQUIRED)} (and optional validate, drive)")
+                                 "unit,recording,scenario or unit,log,channels,scenario (and optional validate, drive)")
+    if not any(s in header for s in SOURCES):
+        raise TwinInputError(str(path), f"line {first_no}", "no 'recording' or 'log' column; expected columns "
+                             "unit,recording,scenario or unit,log,channels,scenario (both kinds may be mixed)")
     out = []
     for (no, _), cells in zip(lines[1:], rows[1:]):
         if len(cells) != len(header):
@@ -99,8 +136,7 @@ def _rows_toml(path: Path) -> list[tuple[str, dict]]:
     recs = raw.get("recordings")
     if not isinstance(recs, list) or not all(isinstance(r, dict) for r in recs):
         raise TwinInputError(str(path), "recordings", "missing or not an array of tables; expected [[recordings]] "
-                             "tables with unit, recording (and scenario unless given at the top)")
-    defaults = {k: raw[k] for k in ("scenario", "drive") if k in raw}
+                             "tables with unit, recording or log and channels (and scenario unless given at the top)")
     out = []
     for i, r in enumerate(recs):
         row = f"recordings[{i}]"
@@ -108,7 +144,9 @@ def _rows_toml(path: Path) -> list[tuple[str, dict]]:
             if k not in FIELDS:
                 raise TwinInputError(str(path), f"{row}.{k}", f"unknown key{near_miss(k, FIELDS)}; expected one of "
                                      f"{', '.join(FIELDS)}")
-        merged = {**defaults, **r}
+        # the top's drive is every recording's, its channels every log's
+        kind_top = ("scenario", "channels") if "log" in r and "recording" not in r else ("scenario", "drive")
+        merged = {**{k: raw[k] for k in kind_top if k in raw}, **r}
         for k, v in merged.items():
             if not isinstance(v, str):
                 raise TwinInputError(str(path), f"{row}.{k}" if k in r else k, f"expected a string, got {v!r}")
@@ -147,16 +185,15 @@ def read_manifest(path) -> Manifest:
                                  f"expected {_WHAT}") from None
         rows = _rows_csv(p, text)
     if not rows:
-        raise TwinInputError(where, "recordings", f"none; expected {_WHAT} with at least one recording")
+        raise TwinInputError(where, "recordings", f"none; expected {_WHAT} with at least one recording or log")
     base = p.resolve().parent
     scenarios: dict[Path, Scenario] = {}
     entries, units = [], {}
     for row, f in rows:
         for r in REQUIRED:
             if not f.get(r):
-                raise TwinInputError(where, f"{row} {r}", "missing or empty; expected "
-                                     + {"unit": "the unit's id", "recording": "a recording CSV",
-                                        "scenario": "a scenario file or a name in scenarios/"}[r])
+                raise TwinInputError(where, f"{row} {r}", f"missing or empty; expected {_EXPECT[r]}")
+        _check_kind(where, row, f)
         unit = f["unit"]
         if len(unit) > MAX_UNIT_CHARS or any(not ch.isprintable() for ch in unit):
             raise TwinInputError(where, f"{row} unit", f"expected a printable id of at most {MAX_UNIT_CHARS} characters")
@@ -168,16 +205,50 @@ def read_manifest(path) -> Manifest:
         if drive not in DRIVES:
             raise TwinInputError(where, f"{row} drive", f"'{drive}'{near_miss(drive, DRIVES)}; expected one of "
                                  f"{', '.join(DRIVES)}")
-        recording = _file(base, f["recording"], where, f"{row} recording", "a recording CSV")
+        recording = _file(base, f["recording"], where, f"{row} recording", "a recording CSV") if f.get("recording") \
+            else None
         validate = _file(base, f["validate"], where, f"{row} validate", "a recording CSV") if f.get("validate") else None
+        log = _file(base, f["log"], where, f"{row} log", LOG_WHAT) if f.get("log") else None
+        if log is not None:
+            _wrapped(where, f"{row} log", check_log_file, log)
+        channels = _file(base, f["channels"], where, f"{row} channels", _EXPECT["channels"]) if log else None
         s_text = f["scenario"]
         local = base / s_text
         s_path = local.resolve() if local.exists() else resolve_scenario_path(s_text)
         key = s_path.resolve() if s_path.exists() else s_path
         if key not in scenarios:
-            try:
-                scenarios[key] = load_scenario(s_path)
-            except TwinInputError as exc:
-                raise TwinInputError(where, f"{row} scenario", str(exc)) from None
-        entries.append(Entry(unit, recording, key, validate, drive, row))
+            scenarios[key] = _wrapped(where, f"{row} scenario", load_scenario, s_path)
+        if channels is not None:   # the map against the layout the log is diagnosed on
+            _wrapped(where, f"{row} channels", read_channel_map, channels, scenarios[key].layout)
+        entries.append(Entry(unit, recording, key, validate, drive, row, log, channels))
     return Manifest(p, tuple(entries), scenarios)
+
+
+def _wrapped(where: str, field: str, check, *args):
+    """``check(*args)``, its TwinInputError as the manifest's, at ``field``."""
+    try:
+        return check(*args)
+    except TwinInputError as exc:
+        raise TwinInputError(where, field, str(exc)) from None
+
+
+def _check_kind(where: str, row: str, f: dict) -> None:
+    """Exactly one of recording and log, and only the fields of its kind."""
+    given = [s for s in SOURCES if f.get(s)]
+    if not given:
+        raise TwinInputError(where, f"{row} recording", f"missing or empty; expected {_EXPECT['recording']}")
+    if len(given) == 2:
+        raise TwinInputError(where, f"{row} log", "given with a recording too; expected one of recording (a recording "
+                             "CSV) or log (a measurement log with its channel map), one per entry")
+    if given == ["log"]:
+        if not f.get("channels"):
+            raise TwinInputError(where, f"{row} channels", f"missing or empty; expected {_EXPECT['channels']} "
+                                 "beside the log")
+        for k in RECORDING_ONLY:
+            if f.get(k):
+                raise TwinInputError(where, f"{row} {k}", f"given with a log; expected {k} only with a recording (a "
+                                     "log's held-out shifts are its own, and the twin replays its logged torque)")
+    else:
+        for k in LOG_ONLY:
+            if f.get(k):
+                raise TwinInputError(where, f"{row} {k}", f"given with a recording; expected {k} only beside a log")

@@ -1,5 +1,6 @@
-"""The fleet report: how many units got each verdict, each named effect's parameters across the
-units that have it, the calibration across all units, and the units that stand out.
+"""The fleet report: how many units got each verdict (recordings and logs alike), each named
+effect's parameters across the units that have it, the calibration across all units (a recording's
+as a relative change from nominal, a log's as fitted, apart), and the units that stand out.
 
 A unit stands out on a parameter when it lies more than ``OUTLIER_SIGMA`` robust sigmas from the
 fleet's median, the robust sigma being the median absolute deviation scaled to a normal's
@@ -13,6 +14,8 @@ import math
 import re
 import statistics
 from typing import Mapping, Sequence
+
+from twin.fleet.tasks import LOG_CALIBRATION, is_log_detail, log_calibration, log_effects
 
 OUTLIER_SIGMA = 3.0
 MAD_TO_SIGMA = 1.4826   # 1 / Phi^-1(3/4): a normal's sigma from its median absolute deviation
@@ -45,13 +48,24 @@ def outliers(values: Mapping[str, float], name: str) -> tuple[list[dict], str | 
     return out, None
 
 
-def fleet_report(units: Sequence[str], records: Sequence[Mapping]) -> dict:
-    """The report of a fleet (``units[i]``'s task record ``records[i]``, twin.fleet.tasks), as JSON."""
+def _recording_effects(d: Mapping) -> list[tuple[str, list[dict]]]:
+    """A recording's named effects (label, parameters), as :func:`twin.fleet.tasks.log_effects` gives a log's."""
+    if d["verdict_detail"]["kind"] not in ("effects", "indistinguishable"):
+        return []
+    chosen = next(c for c in d["candidates"] if c["effect"] == d["chosen"])
+    return [(e["label"], e["params"]) for e in chosen["effects"]]
+
+
+def fleet_report(units: Sequence[str], records: Sequence[Mapping], sources: Sequence[str] | None = None) -> dict:
+    """The report of a fleet (``units[i]``'s task record ``records[i]``, twin.fleet.tasks, of a
+    ``sources[i]``, ``recording`` or ``log``), as JSON."""
+    sources = list(sources) if sources is not None else ["recording"] * len(units)
     verdicts: dict[str, int] = {}
     kinds: dict[str, int] = {}
     errors = []
     effects: dict[str, dict] = {}
     calibration: dict[str, dict[str, float]] = {}
+    log_cal: dict[str, dict[str, float]] = {}
     for unit, rec in zip(units, records):
         row = rec["row"]
         if row.get("status") != "ok":
@@ -61,15 +75,18 @@ def fleet_report(units: Sequence[str], records: Sequence[Mapping]) -> dict:
         verdicts[d["verdict"]] = verdicts.get(d["verdict"], 0) + 1
         kind = d["verdict_detail"]["kind"]
         kinds[kind] = kinds.get(kind, 0) + 1
-        for p in d["calibration_detail"]:
-            calibration.setdefault(p["name"], {})[unit] = p["value"]
-        if kind not in ("effects", "indistinguishable"):
-            continue
-        chosen = next(c for c in d["candidates"] if c["effect"] == d["chosen"])
-        for e in chosen["effects"]:
-            eff = effects.setdefault(e["label"], {"units": [], "params": {}})
+        if is_log_detail(d):
+            for name, c in log_calibration(d).items():
+                log_cal.setdefault(name, {})[unit] = c["value"]
+            named = log_effects(d)
+        else:
+            for p in d["calibration_detail"]:
+                calibration.setdefault(p["name"], {})[unit] = p["value"]
+            named = _recording_effects(d)
+        for label, params in named:
+            eff = effects.setdefault(label, {"units": [], "params": {}})
             eff["units"].append(unit)
-            for p in e["params"]:
+            for p in params:
                 if p.get("fixed"):
                     continue
                 par = eff["params"].setdefault(p["name"], {"unit": p["unit"], "values": {}, "uncertainty": {}})
@@ -82,19 +99,25 @@ def fleet_report(units: Sequence[str], records: Sequence[Mapping]) -> dict:
             o, note = outliers(par["values"], f"{label}.{name}")
             found += o
             notes += [note] if note else []
-    cal = {}
-    for name, vals in sorted(calibration.items()):
-        cal[name] = {"values": vals, **robust(list(vals.values()))}
-        o, note = outliers(vals, f"calibration.{name}")
-        found += o
-        notes += [note] if note else []
+    cal, lcal = {}, {}
+    for prefix, into, by in (("calibration", cal, calibration), (LOG_CALIBRATION, lcal, log_cal)):
+        for name, vals in sorted(by.items()):
+            finite = {u: v for u, v in vals.items() if v is not None and math.isfinite(v)}
+            if not finite:
+                continue
+            into[name] = {"values": finite, **robust(list(finite.values()))}
+            o, note = outliers(finite, f"{prefix}.{name}")
+            found += o
+            notes += [note] if note else []
     found.sort(key=lambda o: (-abs(o["z"]), o["unit"], o["parameter"]))
     return {"units": len(units), "diagnosed": len(units) - len(errors), "errors": errors,
+            "recordings": sum(s != "log" for s in sources), "logs": sum(s == "log" for s in sources),
             "verdicts": dict(sorted(verdicts.items(), key=lambda kv: (-kv[1], kv[0]))),
             "verdict_kinds": dict(sorted(kinds.items())),
             "spread": f"robust sigma = {MAD_TO_SIGMA} x the median absolute deviation from the median",
             "outlier_sigma": OUTLIER_SIGMA, "min_units": MIN_UNITS,
-            "effects": {k: effects[k] for k in sorted(effects)}, "calibration": cal, "outliers": found,
+            "effects": {k: effects[k] for k in sorted(effects)}, "calibration": cal, "log_calibration": lcal,
+            "outliers": found,
             "not_scanned": notes}
 
 
@@ -109,8 +132,10 @@ def _g(x) -> str:
 
 def report_markdown(rep: Mapping, figures: Mapping[str, str]) -> str:
     """The report in words and tables (``figures``: what -> file name)."""
+    logs = rep.get("logs", 0)
+    what = f" ({rep['units'] - logs} recording(s), {logs} log(s))" if logs else ""
     lines = ["# Fleet diagnosis", "",
-             f"{rep['units']} unit(s): {rep['diagnosed']} diagnosed, {len(rep['errors'])} with an error.", "",
+             f"{rep['units']} unit(s){what}: {rep['diagnosed']} diagnosed, {len(rep['errors'])} with an error.", "",
              "## Verdicts", "", "| verdict | units |", "|---|---|"]
     lines += [f"| {v} | {n} |" for v, n in rep["verdicts"].items()]
     if "verdicts" in figures:
@@ -135,6 +160,16 @@ def report_markdown(rep: Mapping, figures: Mapping[str, str]) -> str:
                          f"{p['max']:+.4f} |")
         if "calibration" in figures:
             lines += ["", f"![calibration]({figures['calibration']})"]
+        lines.append("")
+    if rep.get("log_calibration"):
+        lines += ["### Log calibration (as fitted: the logged torque's gain and offset in N m, the mass as a factor of "
+                  "the layout's, each clutch's map)", "",
+                  "| parameter | n | median | robust sigma | min | max |", "|---|---|---|---|---|---|"]
+        for name, p in rep["log_calibration"].items():
+            lines.append(f"| {name} | {p['n']} | {_g(p['median'])} | {_g(p['mad_sigma'])} | {_g(p['min'])} | "
+                         f"{_g(p['max'])} |")
+        if "log_calibration" in figures:
+            lines += ["", f"![log calibration]({figures['log_calibration']})"]
         lines.append("")
     lines += ["## Units that stand out", ""]
     if rep["outliers"]:

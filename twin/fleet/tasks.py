@@ -4,6 +4,9 @@ record ``{"row": {...}, "detail": {...}, "reusable": bool}``:
 - :func:`diagnose_task`: one recording's diagnosis (:func:`twin.diagnosis.verdict.diagnose`, one
   process: the worker is the unit of parallelism), its row of the fleet table and its whole
   ``diagnosis.json`` as the detail;
+- :func:`log_diagnose_task`: one measurement log's whole-log diagnosis
+  (:func:`twin.diagnosis.log_diagnosis.diagnose_log`, one process), its row and its whole
+  ``log_diagnosis.json`` as the detail;
 - :func:`sweep_task`: one scenario run at one point of a sweep (:func:`twin.sim.run.run`) and the
   shift-quality metrics of each shift (:mod:`twin.analysis.shift_quality`).
 
@@ -77,6 +80,94 @@ def _diagnose(scenario_path: str, recording: str, validate: str | None, drive: s
 def diagnose_task(scenario_path: str, recording: str, validate: str | None = None, drive: str = "controller") -> dict:
     """One recording diagnosed against its scenario (a record; see the module)."""
     return _guarded(_diagnose, scenario_path, recording, validate, drive)
+
+
+# ----- a log's diagnosis -----------------------------------------------------------------------------
+LOG_CALIBRATION = "log_calibration"   # a log's calibration columns: as fitted, not a change from nominal
+
+
+def is_log_detail(d: Mapping) -> bool:
+    """Whether a record's detail is a log's ``log_diagnosis.json`` (else a recording's ``diagnosis.json``)."""
+    return "heldout" in d and "segments" in d
+
+
+def log_effects(d: Mapping) -> list[tuple[str, list[dict]]]:
+    """The named effects of a log's verdict (none unless it is ``effects`` or ``indistinguishable``),
+    each (label, its parameters as ``{"name", "value", "std", "unit", "fixed"}``): the profiled
+    parameter with its 1 sigma across the log's segments, the others held as screened (fixed)."""
+    from twin.effects import EFFECTS, EffectInstance
+
+    v = d["verdict_detail"]
+    if v["kind"] not in ("effects", "indistinguishable"):
+        return []
+    cand = next(c for c in d["candidates"] if c["key"] == d["verdict_candidate"])
+    out = []
+    for e in v["effects"]:
+        eff = EFFECTS[e["id"]]
+        params = []
+        for name, value in e["values"].items():
+            fitted = cand["params"].get(name)
+            params.append({"name": name, "value": value, "std": None if fitted is None else fitted["std"],
+                           "unit": eff.param(name).unit, "fixed": fitted is None})
+        out.append((EffectInstance(e["id"], e["values"], e["options"]).label(), params))
+    return out
+
+
+def log_calibration(d: Mapping) -> dict[str, dict]:
+    """A log's calibration across its segments (the torque's ``gain`` and ``offset_Nm``, ``mass`` as
+    a factor of the layout's where the layout has a vehicle, each moving clutch's map), as fitted:
+    name -> {"value", "std"}; the signals' ages are left out (timing, not the vehicle)."""
+    return {n: {"value": c["value"], "std": c["std"]} for n, c in d["calibration"].items()
+            if not n.startswith("age:")}
+
+
+def log_heldout(d: Mapping) -> tuple[str, float | None, dict]:
+    """The held-out shifts' reduction of the residual RMS against the nominal twin, for the model the
+    verdict names (``fitted`` with an effect, else ``calibrated``, as ``twin diagnose-log`` prints
+    it): (model, mean over the signals, per signal)."""
+    model = "fitted" if d["verdict_candidate"] else "calibrated"
+    held = d["heldout"]
+    return model, held.get(f"mean_reduction_{model}"), dict(held.get(f"reduction_{model}") or {})
+
+
+def log_row(d: Mapping) -> dict:
+    """The fleet table's columns of one ``log_diagnosis.json``: the verdict, its evidence (BIC gain
+    over the calibrated twin) and whether the held-out shifts replicate it, the segments and shifts,
+    the held-out reduction (``heldout_reduction``, per signal ``heldout_reduction.<signal>``), the
+    named effects' parameters (``<effect>.<param>``, ``.std``) and the calibration as fitted
+    (``log_calibration.<name>``, ``.std``)."""
+    v = d["verdict_detail"]
+    cand = next((c for c in d["candidates"] if c["key"] == d["verdict_candidate"]), None)
+    model, mean, per = log_heldout(d)
+    row: dict[str, Any] = {"status": OK, "error": None, "verdict": d["verdict"], "verdict_kind": v["kind"],
+                           "tied": "; ".join(v["tied"]) or None, "score": None if cand is None else cand["bic_gain"],
+                           "simulations": d["simulations"], "segments": len(d["segments"]),
+                           "shifts": sum(1 for s in d["segments"] if s["kind"] == "shift"),
+                           "replicated": d["verdict_replicated"], "not_replicated": d["verdict_not_replicated"],
+                           "heldout_model": model, "heldout_reduction": mean}
+    row.update({f"heldout_reduction.{q}": r for q, r in sorted(per.items())})
+    for label, params in log_effects(d):
+        for p in params:
+            row[f"{label}.{p['name']}"] = p["value"]
+            row[f"{label}.{p['name']}.std"] = p["std"]
+    for name, c in log_calibration(d).items():
+        row[f"{LOG_CALIBRATION}.{name}"] = c["value"]
+        row[f"{LOG_CALIBRATION}.{name}.std"] = c["std"]
+    return row
+
+
+def _diagnose_log(scenario_path: str, log: str, channels: str) -> dict:
+    from twin.diagnosis.log_diagnosis import diagnose_log
+    from twin.io.scenario import load_scenario
+
+    d = diagnose_log(load_scenario(scenario_path), log, channels, jobs=1)
+    return {"row": log_row(d), "detail": d, "reusable": True}
+
+
+def log_diagnose_task(scenario_path: str, log: str, channels: str) -> dict:
+    """One measurement log diagnosed whole through its channel map against its scenario (a record;
+    see the module)."""
+    return _guarded(_diagnose_log, scenario_path, log, channels)
 
 
 # ----- a sweep run -----------------------------------------------------------------------------------

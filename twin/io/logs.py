@@ -31,9 +31,9 @@ MDF_SUFFIXES = (".mf4", ".mdf", ".dat")
 _WHAT = "a log: an MDF4 file (.mf4), a multi-rate CSV or a recording CSV"
 
 
-def read_log(path) -> Log:
-    """The log in ``path``: MDF by its identification block (or an MDF suffix), the project's
-    recording CSV by its ``# sample_rate_hz`` line, else a multi-rate CSV."""
+def check_log_file(path) -> bool:
+    """The checks :func:`read_log` makes before it reads: that ``path`` is a readable file and, by
+    its first bytes, an MDF file where its suffix says so. Returns whether it is MDF (else text)."""
     where = str(path)
     p = Path(path)
     try:
@@ -49,11 +49,21 @@ def read_log(path) -> Log:
     except ValueError:
         raise TwinInputError(where, "file", f"not a valid file name; expected {_WHAT}") from None
     if head == MDF_MAGIC:
-        from twin.io.log_mdf import read_mdf
-        return read_mdf(p)
+        return True
     if p.suffix.lower() in MDF_SUFFIXES:
         raise TwinInputError(where, "file", f"does not begin with the MDF identification block ({MDF_MAGIC!r}); "
                              "expected an ASAM MDF file")
+    return False
+
+
+def read_log(path) -> Log:
+    """The log in ``path``: MDF by its identification block (or an MDF suffix), the project's
+    recording CSV by its ``# sample_rate_hz`` line, else a multi-rate CSV."""
+    where = str(path)
+    p = Path(path)
+    if check_log_file(p):
+        from twin.io.log_mdf import read_mdf
+        return read_mdf(p)
     try:
         text = p.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError:
