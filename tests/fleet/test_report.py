@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from twin.fleet.report import MAD_TO_SIGMA, OUTLIER_SIGMA, fleet_report, outliers, report_markdown, robust, safe_name
-from twin.fleet.tasks import diagnosis_row, error_record
+from twin.fleet.tasks import diagnosis_row, error_record, log_row
 
 
 def test_mad_sigma_estimates_a_normal_sigma():
@@ -70,6 +70,52 @@ def test_fleet_report_counts_and_gathers():
     row = diagnosis_row(ds[0])
     assert row["clutch_drag.drag_Nms_per_rad"] == 0.02 and row["clutch_drag.drag_Nms_per_rad.std"] == 0.001
     assert row["calibration.load"] == 0.0 and row["rms_after.input_speed_rpm"] == 0.5
+
+
+def _log_diagnosis(drag: float | None, gain: float) -> dict:
+    """The keys of a log_diagnosis.json that the fleet reads (twin.diagnosis.log_diagnosis.LogDiagnosis.run)."""
+    segs = [{"kind": k} for k in ("shift", "steady", "shift", "shift")]
+    held = {"train": [0, 1, 2], "test": [3], "mean_reduction_calibrated": 0.25,
+            "reduction_calibrated": {"input_speed": 0.3, "output_speed": 0.2}}
+    cal = {"gain": {"value": gain, "std": 0.01}, "offset_Nm": {"value": 1.5, "std": 0.5},
+           "age:input_speed": {"value": 0.004, "std": 0.001}}
+    if drag is None:
+        return {"verdict": "none", "verdict_detail": {"kind": "none", "label": "none", "effects": [], "tied": []},
+                "verdict_candidate": None, "verdict_replicated": None, "verdict_not_replicated": None,
+                "candidates": [], "simulations": 900, "segments": segs, "heldout": held, "calibration": cal}
+    held.update(mean_reduction_fitted=0.5, reduction_fitted={"input_speed": 0.6, "output_speed": 0.4})
+    eff = {"id": "clutch_drag", "values": {"drag_Nms_per_rad": drag}, "options": {}}
+    return {"verdict": "clutch_drag", "verdict_detail": {"kind": "effects", "label": "clutch_drag", "effects": [eff],
+                                                          "tied": []},
+            "verdict_candidate": "clutch_drag", "verdict_replicated": True, "verdict_not_replicated": None,
+            "candidates": [{"key": "clutch_drag", "bic_gain": 30.0,
+                            "params": {"drag_Nms_per_rad": {"value": drag, "std": 0.002}}}],
+            "simulations": 900, "segments": segs, "heldout": held, "calibration": cal}
+
+
+def test_fleet_report_counts_recordings_and_logs_alike():
+    """A recording's and a log's named effect are one effect across the fleet; each verdict counted
+    once whatever was diagnosed; a log's calibration (as fitted) apart from a recording's (a change)."""
+    recs = [{"row": diagnosis_row(d), "detail": d} for d in (_diagnosis("clutch_drag", "effects", 0.02, 0.001),
+                                                               _diagnosis("none", "none", None, 0.002))]
+    logs = [{"row": log_row(d), "detail": d} for d in (_log_diagnosis(0.03, 0.95), _log_diagnosis(None, 1.05))]
+    rep = fleet_report(["U1", "U2", "V1", "V2"], recs + logs, sources=["recording"] * 2 + ["log"] * 2)
+    assert rep["verdicts"] == {"clutch_drag": 2, "none": 2} and (rep["recordings"], rep["logs"]) == (2, 2)
+    drag = rep["effects"]["clutch_drag"]
+    assert drag["units"] == ["U1", "V1"] and drag["params"]["drag_Nms_per_rad"]["values"] == {"U1": 0.02, "V1": 0.03}
+    assert drag["params"]["drag_Nms_per_rad"]["uncertainty"]["V1"] == 0.002
+    assert set(rep["calibration"]) == {"load"} and rep["calibration"]["load"]["n"] == 2
+    assert set(rep["log_calibration"]) == {"gain", "offset_Nm"}   # a signal's age is timing, not the vehicle
+    assert rep["log_calibration"]["gain"]["values"] == {"V1": 0.95, "V2": 1.05}
+    assert "2 recording(s), 2 log(s)" in report_markdown(rep, {})
+    # the held-out reduction of the model the verdict names: the fitted one with an effect, else the calibration's
+    named, plain = logs[0]["row"], logs[1]["row"]
+    assert (named["heldout_model"], named["heldout_reduction"], named["heldout_reduction.input_speed"]) == \
+        ("fitted", 0.5, 0.6)
+    assert (plain["heldout_model"], plain["heldout_reduction"], plain["score"]) == ("calibrated", 0.25, None)
+    assert (named["segments"], named["shifts"], named["score"], named["replicated"]) == (4, 3, 30.0, True)
+    assert named["clutch_drag.drag_Nms_per_rad"] == 0.03 and named["clutch_drag.drag_Nms_per_rad.std"] == 0.002
+    assert named["log_calibration.gain"] == 0.95 and "log_calibration.age:input_speed" not in named
 
 
 def test_safe_name():
