@@ -32,7 +32,8 @@ def period_steps(controller: Controller, timestep_s: float) -> int:
 
 class SampledPI:
     """The discrete PI: ``update(k, angle)`` at every step k (relative to t = 0) returns the torque
-    to apply from this step on when k is a sample, else None."""
+    to apply from this step on when k is a sample, else None; ``sample(angle)`` is a sample's work
+    (k a multiple of ``n``). ``held`` is the torque applied now (the last sample's)."""
 
     def __init__(self, controller: Controller, timestep_s: float, *, torque0: float, speed0: float):
         self.c = controller
@@ -42,17 +43,30 @@ class SampledPI:
         self.queue = deque([torque0] * controller.delay_samples)   # computed, not yet applied
         self.angle_prev: float | None = None
         self.speed0 = speed0
+        self.held = torque0
+
+    @property
+    def c(self) -> Controller:
+        return self._c
+
+    @c.setter
+    def c(self, controller: Controller) -> None:
+        self._c = controller
+        self._range = controller.torque_range
 
     def update(self, k: int, angle: float) -> float | None:
         if k % self.n:
             return None
-        c = self.c
+        return self.sample(angle)
+
+    def sample(self, angle: float) -> float:
+        c = self._c
         speed = self.speed0 if self.angle_prev is None else (angle - self.angle_prev) / self.period_s
         self.angle_prev = angle
         error = c.set_speed_rad_s - speed
         self.integral += error * self.period_s
         u = c.kp * error + c.ki * self.integral
-        lo, hi = c.torque_range
+        lo, hi = self._range
         self.queue.append(min(max(u, lo), hi))
-        return self.queue.popleft()
-
+        self.held = self.queue.popleft()
+        return self.held

@@ -37,6 +37,7 @@ from twin.sim.clutches import ClutchBank
 from twin.sim.control import SampledPI
 from twin.sim.drive import SpeedSync, road_load, shaft_positions
 from twin.sim.fastpath import FastPath, no_fast_path
+from twin.sim.lean import LeanSteps
 from twin.sim.faults import CHECK_EVERY, check_warnings, quiet_mujoco
 from twin.sim.spec import RunResult, RunSpec, ShiftRecord, StateEvent
 
@@ -163,10 +164,11 @@ def _report(task, h: float, reported: int, done: int, n_steps: int) -> int:
     return reported
 
 
-def run(spec: RunSpec, *, progress=None, fast_path: bool = True) -> RunResult:
+def run(spec: RunSpec, *, progress=None, fast_path: bool = True, lean_steps: bool = True) -> RunResult:
     """Run ``spec``; ``progress`` (:mod:`twin.progress`) is told the simulated time as it passes.
     ``fast_path``: event-free stretches run inside MuJoCo (:mod:`twin.sim.fastpath`, the same
-    steps); False takes every step in the Python loop."""
+    steps); False takes every step in the Python loop. ``lean_steps``: the loop's idle steps in a
+    lean loop (:mod:`twin.sim.lean`, the same operations); False takes each in the general loop."""
     layout = spec.layout
     if spec.controller.kd != 0:
         raise ValueError("controller.kd: the twin's controller is PI; expected kd = 0")
@@ -180,7 +182,7 @@ def run(spec: RunSpec, *, progress=None, fast_path: bool = True) -> RunResult:
         warned = d.warning.number          # a view: any MuJoCo warning shows here at once
         with progress_of(progress).task("simulated", total=float(spec.duration_s), unit="s") as task:
             try:
-                return _run(spec, reduced, model, plant, d, warned, task, fast_path)
+                return _run(spec, reduced, model, plant, d, warned, task, fast_path, lean_steps)
             except mujoco.FatalError as exc:
                 raise TwinRunError(f"MuJoCo error at t = {d.time:.6f} s: {_first_line(exc)}; the run was stopped") from None
 
@@ -198,7 +200,7 @@ def drive_controls(spec: RunSpec, n_steps: int) -> np.ndarray | None:
     return u
 
 
-def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
+def _run(spec, reduced, model, plant, d, warned, task, fast_path, lean_steps) -> RunResult:
     layout, h = spec.layout, spec.timestep_s
     clean = warned.tobytes()           # comparing bytes costs 0.15 us a step, warned.any() 0.75 us
     n_steps = int(round(spec.duration_s / h))
@@ -251,13 +253,10 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
 
     mujoco.mj_forward(model, d)
     pi = SampledPI(ctrl, h, torque0=torque0, speed0=float(d.qvel[plant.drive_dof])) if sampled else None
-    held = [torque0]   # the sampled PI's torque, held between its samples
 
     def control(k, extra=0.0):
-        u = pi.update(k, float(d.qpos[plant.drive_q]))
-        if u is not None:
-            held[0] = u
-        d.ctrl[plant.act_drive] = held[0] + extra   # a shift's torque intervention on top
+        pi.update(k, float(d.qpos[plant.drive_q]))   # pi.held: its torque, held between its samples
+        d.ctrl[plant.act_drive] = pi.held + extra   # a shift's torque intervention on top
 
     t = np.arange(n_steps + 1) * h
     nv, nu = model.nv, model.nu
@@ -270,10 +269,34 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
     # the loop's own per-step work (a sampled PI, a ripple, a road load) keeps every step in Python
     fast = FastPath(model, d, plant, rec, drive_u) if fast_path and pi is None and not ripple and road is None else None
 
+    def step_inputs(k):   # the loop's per-step inputs after the drive's (None: there are none)
+        apply_ripple()
+        if road is not None:
+            road.apply(d)
+        if load_u is not None:
+            d.ctrl[plant.act_load] = load_u[k]
+
+    def preroll_inputs(k):
+        apply_ripple()
+        if road is not None:
+            road.apply(d)
+
+    def check(k):
+        _check(d, plant, k, h)
+
+    lean = LeanSteps(model, d, plant, rec, bank, pi=pi, drive_u=drive_u, shaft_q=plant.shaft_q,
+                     shaft_dof=plant.shaft_dof, check=check, warned=warned, clean=clean, applied_varies=bool(ripple),
+                     controls=step_inputs if ripple or road is not None or load_u is not None else None,
+                     preroll_controls=preroll_inputs if ripple or road is not None else None) \
+        if lean_steps and (fast is None or not fast.on) else None
+
     n_pre = int(round(spec.preroll_s / h))
     if drive_u is not None and n_pre:
         d.ctrl[plant.act_drive] = drive_u[0]
-    for k in range(0 if fast is not None and fast.preroll(n_pre) else n_pre):
+    pre_fast = fast is not None and fast.preroll(n_pre)
+    if lean is not None and not pre_fast:
+        lean.preroll(n_pre)
+    for k in range(0 if pre_fast or lean is not None else n_pre):
         if pi is not None:
             control(k - n_pre)
         apply_ripple()
@@ -335,6 +358,11 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path) -> RunResult:
                 _check(d, plant, k + 1, h)
                 reported = _report(task, h, reported, k + 1, n_steps)
                 continue
+        if lean is not None and not bank.pending and (sync is None or sync.active is None):
+            k_end = marks[bisect.bisect_right(marks, k)]
+            reported = lean.stretch(k, k_end, n_steps, task, reported)
+            k = k_end - 1
+            continue
         if pi is not None:
             control(k, 0.0 if drive_u is None else float(drive_u[k]))
         elif sync is not None and sync.active is not None:
