@@ -52,7 +52,8 @@ class SampledPI:
     @c.setter
     def c(self, controller: Controller) -> None:
         self._c = controller
-        self._range = controller.torque_range
+        self._kp, self._ki, self._set = controller.kp, controller.ki, controller.set_speed_rad_s
+        self._lo, self._hi = controller.torque_range
 
     def update(self, k: int, angle: float) -> float | None:
         if k % self.n:
@@ -60,13 +61,17 @@ class SampledPI:
         return self.sample(angle)
 
     def sample(self, angle: float) -> float:
-        c = self._c
-        speed = self.speed0 if self.angle_prev is None else (angle - self.angle_prev) / self.period_s
+        prev = self.angle_prev
+        speed = self.speed0 if prev is None else (angle - prev) / self.period_s
         self.angle_prev = angle
-        error = c.set_speed_rad_s - speed
+        error = self._set - speed
         self.integral += error * self.period_s
-        u = c.kp * error + c.ki * self.integral
-        lo, hi = self._range
-        self.queue.append(min(max(u, lo), hi))
-        self.held = self.queue.popleft()
-        return self.held
+        u = self._kp * error + self._ki * self.integral
+        if self._lo > u:   # min(max(u, lo), hi), as the builtins compare
+            u = self._lo
+        if self._hi < u:
+            u = self._hi
+        queue = self.queue
+        queue.append(u)
+        self.held = held = queue.popleft()
+        return held

@@ -91,7 +91,7 @@ class LeanSteps:
         before, after = bank.before_step, bank.after_step
         if pi is not None and drive_u is None:
             ctrl[act_drive] = pi.held + 0.0   # held between samples: written again only at a sample
-        rows = limits = None   # the idle bank's lock rows and watch levels (they change only when it is busy)
+        idle = None   # the idle bank's lock rows and watch levels (they change only while it is busy)
         k = k0
         while k < k_end:
             stop = min(k_end, (k // CHECK_EVERY + 1) * CHECK_EVERY)
@@ -127,8 +127,11 @@ class LeanSteps:
                 if record_applied:
                     frc_app[k] = qfrc_app
                 act_force[k] = actuator_force
-                if busy:
-                    rows = None
+                if not busy and idle is None:
+                    idle = _idle_rows(bank)
+                if busy or idle is False:   # the general loop's own bookkeeping
+                    if busy:
+                        idle = None
                     if bank.rows_sel.size:
                         lock_all[k, bank.has_row] = d.efc_force[bank.rows_sel]
                     if bank.limits:
@@ -137,20 +140,15 @@ class LeanSteps:
                             if abs(lk[i]) > level:
                                 bank.near_capacity(k, i, float(lk[i]))
                     continue
-                if rows is None:
-                    rows = [(i, int(r)) for i, r in enumerate(bank.rows) if r >= 0]
-                    limits = bank.limits
-                if rows:
+                if idle:
                     efc = d.efc_force
-                    for i, r in rows:
-                        lock_all[k, i] = efc[r]
-                if limits:   # breakable locks not watched: one comparison each with a fraction of capacity
-                    lk = lock_all[k]
-                    for i, level in limits:
-                        if abs(lk[i]) > level:
-                            bank.near_capacity(k, i, float(lk[i]))
+                    for i, r, level in idle:   # a lock's row; breakable locks not watched: one comparison each
+                        f = efc[r]
+                        lock_all[k, i] = f
+                        if level is not None and abs(f) > level:
+                            bank.near_capacity(k, i, float(f))
                     if bank.busy:
-                        rows = None
+                        idle = None
             if (k + 1) % CHECK_EVERY == 0 or k + 1 == n_steps:
                 check(k + 1)
                 task.update(h * (k + 1 - reported))
@@ -158,3 +156,15 @@ class LeanSteps:
             k += 1
         self.steps += k - k0
         return reported
+
+
+def _idle_rows(bank) -> list[tuple[int, int, float | None]] | bool:
+    """The idle bank's bookkeeping after a step as one list in clutch order: (clutch, its lock's row
+    in efc_force, its watch level or None); False where that is not the general loop's order (watch
+    levels out of clutch order, or one of a clutch whose lock has no row)."""
+    rows = {i: int(r) for i, r in enumerate(bank.rows) if r >= 0}
+    order = [i for i, _ in bank.limits]
+    if order != sorted(set(order)) or any(i not in rows for i in order):
+        return False
+    level = dict(bank.limits)
+    return [(i, r, level.get(i)) for i, r in sorted(rows.items())]
