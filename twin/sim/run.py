@@ -438,5 +438,6 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path, lean_steps) ->
                      road_load_torque=None if road is None else act_force[:, road.act].copy(),
                      shaft_torque=shaft_torque, shaft_twist=shaft_twist,
                      drive_sync=[] if sync is None else [tuple(sp) for sp in sync.spans],
-                     fast_path=dict(fast.stats) if fast is not None else no_fast_path(
-                         "per-step Python work (sampled PI, ripple, road load)" if fast_path else "not requested"))
+                     fast_path={**(dict(fast.stats) if fast is not None else no_fast_path(
+                         "per-step Python work (sampled PI, ripple, road load)" if fast_path else "not requested")),
+                                "lean_steps": 0 if lean is None else lean.steps})

@@ -181,7 +181,9 @@ class RunResult:
     shaft_torque: dict[str, np.ndarray] = field(default_factory=dict)   # (N,) N m each compliant shaft carries, a to b
     shaft_twist: dict[str, np.ndarray] = field(default_factory=dict)    # (N,) rad, q_a - q_b at each step's start
     drive_sync: list[tuple[int, int | None]] = field(default_factory=list)   # steps the drive synchronised (from, to)
-    fast_path: dict = field(default_factory=dict)   # steps and stretches inside MuJoCo (twin.sim.fastpath); "off": why not
+    # steps and stretches inside MuJoCo (twin.sim.fastpath); "off": why not; "lean_steps": the steps
+    # (preroll included) taken in the lean loop (twin.sim.lean)
+    fast_path: dict = field(default_factory=dict)
 
     @property
     def h(self) -> float:
