@@ -45,6 +45,7 @@ IMPULSIVE_TIMECONSTS = 6.0
 
 LOCKED, SLIPPING, OPEN, WAITING = "locked", "slipping", "open", "waiting"
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+_EQUALITY = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
 
 
 @dataclass
@@ -230,13 +231,11 @@ class ClutchBank:
     def _refresh_rows(self) -> None:
         """Each lock's row in efc_force, from the step just taken (by type and id, never by position)."""
         d = self.d
-        eq = d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
-        ids = d.efc_id[:d.nefc]
-        rows = []
-        for e in self.lock_id:
-            sel = np.flatnonzero(eq & (ids == e))
-            rows.append(int(sel[0]) if len(sel) else -1)
-        self.rows = np.array(rows, dtype=int)
+        first: dict[int, int] = {}   # equality id -> its first row
+        for r, (kind, e) in enumerate(zip(d.efc_type[:d.nefc].tolist(), d.efc_id[:d.nefc].tolist())):
+            if kind == _EQUALITY and e not in first:
+                first[e] = r
+        self.rows = np.array([first.get(e, -1) for e in self.lock_id], dtype=int)
         self.has_row = self.rows >= 0
         self.rows_sel = self.rows[self.has_row]
         self.rows_stale = False
