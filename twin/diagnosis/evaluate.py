@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import copyreg
+import io
+import pickle
+from collections import OrderedDict
 from dataclasses import replace
-from typing import Sequence
+from types import MappingProxyType
+from typing import ClassVar, Sequence
 
 import numpy as np
 
@@ -29,6 +34,48 @@ def _init_worker(scenario_path: str, recording_path: str, drive: str):
     _W["layout"] = scenario.layout
 
 
+# ----- runs asked for again ----------------------------------------------------------------------
+# A diagnosis asks for the same run more than once (a candidate whose effect acts on a measured
+# channel only runs the nominal physics; a parameter that enters no spec value leaves its
+# finite-difference run the nominal one), usually within a few requests of each other. Each process
+# keeps its last RUN_CACHE runs, keyed by the spec's pickled bytes: equal bytes are equal specs, and
+# a run is a deterministic function of its spec, so a kept run is the run to the last bit. A spec
+# that does not pickle is run every time.
+RUN_CACHE = 8
+_RUNS: OrderedDict = OrderedDict()
+
+
+def _proxy(mapping):   # a mapping proxy's place in a key (a key is compared, never loaded)
+    return mapping
+
+
+class _KeyPickler(pickle.Pickler):
+    dispatch_table: ClassVar[dict] = {**copyreg.dispatch_table, MappingProxyType: lambda m: (_proxy, (dict(m),))}
+
+
+def _spec_key(spec: RunSpec) -> bytes | None:
+    buf = io.BytesIO()
+    try:
+        _KeyPickler(buf, protocol=pickle.HIGHEST_PROTOCOL).dump(spec)
+    except (pickle.PicklingError, TypeError, AttributeError):
+        return None
+    return buf.getvalue()
+
+
+def run_kept(spec: RunSpec):
+    """``run(spec)``, or this process's kept result of an equal spec (module note above)."""
+    key = _spec_key(spec)
+    if key is not None and key in _RUNS:
+        _RUNS.move_to_end(key)
+        return _RUNS[key]
+    result = run(spec)
+    if key is not None:
+        _RUNS[key] = result
+        while len(_RUNS) > RUN_CACHE:
+            _RUNS.popitem(last=False)
+    return result
+
+
 FINE = "_fine"   # key of the twin's own channels on its own time grid, for refitting the sensors
 LOCKS = "_locks"  # key of each shift's last lock time (None where a lock never closed)
 
@@ -40,7 +87,7 @@ def simulate(exp: Experiment, effects: Sequence[EffectInstance], spec: RunSpec |
     by default the documented sensors. ``fine``: also the unsensed channels on the twin's grid."""
     spec = apply_effects(spec or exp.spec, effects)
     try:
-        result = run(spec)
+        result = run_kept(spec)
     except (TwinRunError, ValueError):
         return None
     m = measure(result, effects)
@@ -55,7 +102,7 @@ def simulate(exp: Experiment, effects: Sequence[EffectInstance], spec: RunSpec |
         if s is not None:
             out[ch] = held(out[ch], s)
     if fine:
-        out[FINE] = (m.t_s, {ch: np.asarray(m.channels[ch]) for ch in exp.channels})
+        out[FINE] = (m.t_s.copy(), {ch: np.asarray(m.channels[ch]) for ch in exp.channels})   # not the kept run's
         out[LOCKS] = tuple(float(result.t[max(r.k_locked.values())]) if len(r.k_locked) == len(r.oncoming) else None
                            for r in result.shifts)
     return out

@@ -1,19 +1,22 @@
-"""The run loop's idle steps, taken with as little Python as the step allows.
+"""The run loop's steps between commands, events and delayed engagements, with as little Python
+as each step allows.
 
-A run whose steps stay in Python (:mod:`twin.sim.fastpath` says when) spends most of a step's
-Python in the run loop's general work: looking up a shift, an engagement, an event, a busy clutch
-bank, on every step. Between those (the clutch bank idle: nothing slips, waits, ramps or is
-watched, and no command or event is due) a step does only this, in this order, as the general loop
-does it: the controls (the sampled PI at its samples, a replayed or intervention torque, a ripple,
-a road load, a load profile), the shaft twists, ``mj_step``, the warning check, the records (the
-velocities, the actuator, passive and applied forces, the actuator forces and the locks' rows of
-``efc_force``) and the comparison of each breakable lock's force with its watch level
-(:attr:`twin.sim.clutches.ClutchBank.limits`); the fault check every CHECK_EVERY steps.
-:class:`LeanSteps` takes such stretches with every lookup done once per stretch: the same
-operations on the same numbers, so every record is the general loop's to the last bit
-(``run(spec, lean_steps=False)`` takes every step in the general loop; tests/sim/test_lean_steps.py
-compares the two). A lock whose force reaches its watch level makes the bank busy: the stretch ends
-after that step.
+A run whose steps stay in Python (the sampled PI, a ripple, a road load, or features the fast path
+of :mod:`twin.sim.fastpath` does not rebuild) spent most of a step's Python in the run loop's
+general work: looking up a shift, an engagement, an event, a synchronisation, at every step, and
+reading MuJoCo's arrays anew. Between the steps where those are due a step does only this, in this
+order, as the general loop does it: the drive's control (the sampled PI at its samples, a replayed
+or intervention torque), the other inputs (a ripple, a road load, a load profile), the shaft
+twists, the clutch bank's work before the step while it is busy, ``mj_step``, the bank's work
+after it, the warning check, the records (velocities, actuator, passive and applied forces,
+actuator forces, each lock's row of ``efc_force``), the comparison of each breakable lock's force
+with its watch level (:attr:`twin.sim.clutches.ClutchBank.limits`), and the fault check every
+CHECK_EVERY steps. :class:`LeanSteps` takes such stretches with each lookup done once a stretch and
+MuJoCo's arrays held as views: the same operations on the same numbers, so every record is the
+general loop's to the last bit. While the bank is idle (nothing slips, waits, ramps, is watched or
+probed) its rows and watch levels cannot change, so they are read once, until a lock's force
+reaches its level and the bank is busy again. ``run(spec, lean_steps=False)`` takes every step in
+the general loop; tests/sim/test_lean_steps.py compares the two on the bench experiment.
 """
 
 from __future__ import annotations
@@ -94,8 +97,8 @@ class LeanSteps:
         idle = None   # the idle bank's lock rows and watch levels (they change only while it is busy)
         k = k0
         while k < k_end:
-            stop = min(k_end, (k // CHECK_EVERY + 1) * CHECK_EVERY)
-            for k in range(k, stop):
+            start, stop = k, min(k_end, (k // CHECK_EVERY + 1) * CHECK_EVERY)
+            for k in range(start, stop):
                 if pi is not None:
                     if drive_u is None:
                         if k % n == 0:

@@ -15,7 +15,9 @@ capacity profiles) is :mod:`twin.sim.clutches`; what they did and the energy che
 velocities, the applied generalized forces (actuators, damping; what MuJoCo used in that step) and
 each clutch's torque. The loop takes in Python only the steps at which something happens; the
 stretches between them run inside MuJoCo, their records rebuilt from the states
-(:mod:`twin.sim.fastpath`; ``fast_path=False`` takes every step in the loop).
+(:mod:`twin.sim.fastpath`; ``fast_path=False`` takes every step in the loop). A run that stays in
+the loop takes its steps between commands, events and delayed engagements in a lean loop
+(:mod:`twin.sim.lean`: the same operations; ``lean_steps=False`` takes them in the general loop).
 """
 
 from __future__ import annotations
@@ -37,8 +39,8 @@ from twin.sim.clutches import ClutchBank
 from twin.sim.control import SampledPI
 from twin.sim.drive import SpeedSync, road_load, shaft_positions
 from twin.sim.fastpath import FastPath, no_fast_path
-from twin.sim.lean import LeanSteps
 from twin.sim.faults import CHECK_EVERY, check_warnings, quiet_mujoco
+from twin.sim.lean import LeanSteps
 from twin.sim.spec import RunResult, RunSpec, ShiftRecord, StateEvent
 
 
