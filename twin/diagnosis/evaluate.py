@@ -40,7 +40,7 @@ def _init_worker(scenario_path: str, recording_path: str, drive: str):
 # finite-difference run the nominal one), usually within a few requests of each other. Each process
 # keeps its last RUN_CACHE runs, keyed by the spec's pickled bytes: equal bytes are equal specs, and
 # a run is a deterministic function of its spec, so a kept run is the run to the last bit. A spec
-# that does not pickle is run every time.
+# that does not pickle is run every time. A kept run of the bench experiment holds about 2.6 MB.
 RUN_CACHE = 8
 _RUNS: OrderedDict = OrderedDict()
 
