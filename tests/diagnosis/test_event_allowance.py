@@ -109,3 +109,17 @@ def test_the_evidence_form_buys_is_the_largest_per_engagement():
     # the threshold grows with the engagements and never falls below "very strong"
     assert evidence_needed(0) == EVIDENCE_MIN
     assert evidence_needed(2) == 2 * MODEL_FORM_EVIDENCE > EVIDENCE_MIN
+
+
+def test_the_evidence_form_buys_each_effect():
+    # model_form_evidence_by_effect (twin.diagnosis.allowance): per effect id, over all its
+    # variants, the largest evidence of a single candidate on a training recording, per engagement;
+    # pairs and held-out rows do not count (docs/diagnosis.md, "A threshold per effect").
+    from twin.diagnosis.allowance import model_form_evidence_by_effect
+
+    rows = [{"group": "train", "candidates": {"a[x]": 41.0, "a[y]": 50.0, "b": -9.0, "a[x]+b": 80.0},
+             "candidate_effects": {"a[x]": ["a"], "a[y]": ["a"], "b": ["b"], "a[x]+b": ["a", "b"]}},
+            {"group": "train", "candidates": {"b": 3.0}, "candidate_effects": {"b": ["b"]}},
+            {"group": "held-out", "candidates": {"c": 900.0}, "candidate_effects": {"c": ["c"]}}]
+    assert model_form_evidence_by_effect(rows, 2) == {"a": 25.0, "b": 1.5}
+    assert model_form_evidence_by_effect(rows[2:], 2) == {}

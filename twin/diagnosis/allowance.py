@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import tempfile
 from pathlib import Path
 
@@ -80,6 +81,23 @@ def model_form_evidence(rows: list[dict], engagements: int) -> float | None:
     return round(max(gains) / max(engagements, 1), 1) if gains else None
 
 
+def model_form_evidence_by_effect(rows: list[dict], engagements: int) -> dict[str, float]:
+    """Per effect of the library (its id, over all its variants: no layout's names), the most
+    evidence a single candidate of it gained on a training recording with no effect, per
+    engagement, to 0.1 BIC units. Only meaningful with every candidate refitted (refit_all): else an
+    effect's evidence is known only where it was among the best two."""
+    best: dict[str, float] = {}
+    for r in rows:
+        if r["group"] != "train":
+            continue
+        for label, score in r["candidates"].items():
+            ids = r.get("candidate_effects", {}).get(label)
+            if ids is None or len(ids) != 1:
+                continue
+            best[ids[0]] = max(best.get(ids[0], -math.inf), score)
+    return {e: round(v / max(engagements, 1), 1) for e, v in sorted(best.items())}
+
+
 def allowance_from(excess: list[dict[str, list[float]]]) -> dict[str, list[float]]:
     """A_j per channel and segment from the training recordings' excess variances: the square root
     of the largest (none where no recording exceeds the noise), to 0.01 sigma."""
@@ -108,13 +126,15 @@ CONFIGS = ("default", "none", "measured", "options")
 
 def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: int, *, jobs: int = 2,
             config: str = "default", diagnoses: bool = True, excess: bool = True,
-            first_seed: int = FIRST_SEED) -> dict:
+            first_seed: int = FIRST_SEED, refit_all: bool = False) -> dict:
     """The allowance from the training variants, and every recording's statistics with the
     diagnosis in ``config`` (CONFIGS): ``default`` (what twin diagnose runs: the allowance recorded
     in twin.diagnosis.rules), ``none`` (no allowance), ``measured`` (the allowance measured here)
     or ``options`` (that and every model's sensors fitted). ``diagnoses`` False: the allowance
     alone; ``excess`` False: the diagnoses alone (no allowance measured). Every row keeps each
-    candidate's evidence, so that what a difference of form buys each effect can be read off."""
+    candidate's evidence, so that what a difference of form buys each effect can be read off;
+    ``refit_all``: every candidate refitted and polished (twin.diagnosis.verdict.diagnose), so that
+    each effect's evidence is its best fit's, not only the two the screening ranks first."""
     scenario = load_scenario(scenario_name)
     with tempfile.TemporaryDirectory(prefix="twin-allowance-") as tmp:
         folder = Path(tmp)
@@ -130,7 +150,10 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
         for group, paths in (("train", train_paths), ("held-out", held_paths)) if diagnoses else ():
             for v, ps in paths.items():
                 for p in ps:
-                    result, _ = diagnose(scenario, p, jobs=jobs, allowance=chosen, fit_sensors=config == "options")
+                    result, _ = diagnose(scenario, p, jobs=jobs, allowance=chosen, fit_sensors=config == "options",
+                                          refit_all=refit_all)
+                    print(f"{p.name}: {result.verdict.label}, {result.simulations} simulations, "
+                          f"{result.wall_time_s:.0f} s", file=sys.stderr, flush=True)
                     lvl = result.residual_level
                     best = max((c for c in result.candidates if c.effects), key=lambda c: c.score, default=None)
                     rows.append({"group": group, "variant": v, "recording": p.name, "verdict": result.verdict.label,
@@ -140,6 +163,8 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
                                  "reduced_chi2": lvl["reduced_chi2"],
                                  "significance_sigma": lvl["significance_sigma"],
                                  "candidates": {c.label: c.score for c in result.candidates if c.effects},
+                                 "candidate_effects": {c.label: [e.id for e in c.effects]
+                                                       for c in result.candidates if c.effects},
                                  "wall_time_s": result.wall_time_s})
     trained = [r for r in rows if r["group"] == "train"]
     return {"scenario": scenario_name, "train": train, "held_out": held_out, "seeds": seeds, "first_seed": first_seed,
@@ -147,6 +172,8 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
             "EVENT_ALLOWANCE_SIGMA": allowance,
             "MODEL_FORM_WINDOW_SIGMA": max((r["whitened_peak_sigma"] for r in trained), default=None),
             "MODEL_FORM_EVIDENCE": model_form_evidence(rows, len(scenario.spec.shifts)),
+            "MODEL_FORM_EVIDENCE_BY_EFFECT": model_form_evidence_by_effect(rows, len(scenario.spec.shifts)),
+            "refit_all": refit_all,
             "rows": rows}
 
 
@@ -166,11 +193,14 @@ def main(argv=None) -> int:
                     "every model's sensors fitted")
     ap.add_argument("--allowance-only", action="store_true", help="measure the allowance, run no diagnosis")
     ap.add_argument("--diagnoses-only", action="store_true", help="run the diagnoses, measure no allowance")
+    ap.add_argument("--refit-all", action="store_true", help="refit and polish every candidate of every diagnosis "
+                    "(each effect's own evidence; several times slower)")
     ap.add_argument("--out", help="also write the measurement as JSON here")
     args = ap.parse_args(argv)
     out = measure(args.scenario, args.train.split(","), [v for v in args.held_out.split(",") if v],
                   args.seeds, jobs=args.jobs, config=args.config,
-                  diagnoses=not args.allowance_only, excess=not args.diagnoses_only, first_seed=args.first_seed)
+                  diagnoses=not args.allowance_only, excess=not args.diagnoses_only, first_seed=args.first_seed,
+                  refit_all=args.refit_all)
     text = json.dumps(out, indent=2)
     if args.out:
         write_text(args.out, text + "\n")

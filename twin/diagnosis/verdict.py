@@ -127,13 +127,16 @@ def _depends(eid: str) -> str:
 
 def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: int = 2,
              max_nfev: int = 4, drive: str = "controller",
-             allowance: dict | None = None, fit_sensors: bool = False, progress=None) -> tuple[DiagnosisResult, dict]:
+             allowance: dict | None = None, fit_sensors: bool = False, refit_all: bool = False,
+             progress=None) -> tuple[DiagnosisResult, dict]:
     """The whole diagnosis: (its result, whose ``to_json()`` is diagnosis.json; arrays for the plots).
     ``allowance``: the event-model allowance, channel -> A per engagement segment (the noise
     inflated there), as twin.diagnosis.allowance measures it; None: the measured one of
     twin.diagnosis.rules (EVENT_ALLOWANCE); ``{}``: none; ``fit_sensors``: estimate
     each model's measurement chain (twin.diagnosis.measurement) instead of taking the documented
-    one. ``progress``
+    one. ``refit_all``: refit and polish every candidate whose screening improves on the
+    calibrated twin, not only the ``REFINE_TOP`` best (what a difference of form buys each effect,
+    measured by twin.diagnosis.allowance; slow). ``progress``
     (:mod:`twin.progress`) counts its stages and, within them, the batches of simulations."""
     t_start = time.perf_counter()
     dg = Diagnosis(scenario, recording_path, jobs=jobs, max_nfev=max_nfev, drive=drive, fit_sensors=fit_sensors)
@@ -167,15 +170,20 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                 best_by_variant[key] = (chi2, eid, opts, vals)
         ranked = sorted(best_by_variant.values(), key=lambda s: s[0])
         fits = [cal]
-        for chi2, eid, opts, vals in ranked[:REFINE_TOP]:
+        # refit_all: also every variant whose screening lowers the calibrated twin's cost (one that
+        # lowers it nowhere on its grid has no evidence to gain)
+        refit = ranked[:REFINE_TOP] + ([s for s in ranked[REFINE_TOP:] if s[0] < dg.cost(cal)] if refit_all else [])
+        for chi2, eid, opts, vals in refit:
             fits.append(dg.fit_candidate([(eid, opts)], [vals]))
         singles = fits[1:]
         stages.update(1, done="refits", simulations=dg.ev.count)
-        # the best single, polished jointly with the whole calibration
+        # the best single (with refit_all every one that lowers the calibrated twin's cost), polished
+        # jointly with the whole calibration
         best0 = min(singles, key=dg.cost)
-        polished = dg.polish(best0)
-        fits[fits.index(best0)] = polished
+        for f in [f for f in singles if dg.cost(f) < dg.cost(cal)] if refit_all else [best0]:
+            fits[fits.index(f)] = dg.polish(f)
         singles = fits[1:]
+        polished = min(singles, key=dg.cost)
         singles_sorted = sorted(singles, key=dg.cost)
         stages.update(1, done="polish", simulations=dg.ev.count)
         # pairs only where the best single still leaves a located mismatch
