@@ -147,8 +147,11 @@ def test_bad_input_is_one_line_and_exit_2_with_nothing_written(tmp_path, inputs,
     assert _tree(tmp_path) == before, "something was written for bad input"
 
 
-CONSOLE_CASES = ["load_inf", "speed_nan", "scenario_symlink_loop", "recording_symlink_loop", "toml_100k_deep",
-                 "toml_5000_digits", "tau_c_r2_400_digits"]
+# Through the real entry point (a new process each, about 1.3 s): two in the fast set, the rest slow;
+# every case also runs in-process above.
+CONSOLE_CASES = ["load_inf", "toml_100k_deep"] + [
+    pytest.param(c, marks=pytest.mark.slow) for c in ("speed_nan", "scenario_symlink_loop", "recording_symlink_loop",
+                                                      "toml_5000_digits", "tau_c_r2_400_digits")]
 
 
 @pytest.mark.parametrize("label", CONSOLE_CASES)

@@ -137,6 +137,7 @@ def test_one_bad_task_is_one_error_row_and_the_batch_goes_on(first, client, scen
     assert store.get("bad" * 16)["row"]["error"] == rows[1]["error"]   # kept: the same bytes give the same error
 
 
+@pytest.mark.slow   # two local clusters and a scheduler started for the command line (about 4 s)
 def test_command_line_one_worker_gives_two_workers_table_then_an_existing_scheduler_reuses_it(
         first, client, scenario, tmp_path, capsys):
     plan, out2, _ = first

@@ -378,6 +378,7 @@ def test_run_phase1_writes_paper_outputs(tmp_path):
         assert (out / png).stat().st_size > 1000
 
 
+@pytest.mark.slow   # an end-to-end run with both phases and the paper's figures (about 5 s)
 def test_run_phase2_writes_both_phases(tmp_path):
     out = tmp_path / "p2"
     assert main(["run", "paper_phase2", "--out", str(out)]) == 0
