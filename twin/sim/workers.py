@@ -8,6 +8,7 @@ the command ends promptly and no worker prints a traceback of its own.
 from __future__ import annotations
 
 import signal
+import threading
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Callable, Iterable
 
@@ -21,8 +22,24 @@ def _init(initializer, initargs) -> None:
 
 
 def worker_pool(jobs: int, initializer: Callable | None = None, initargs: tuple = ()) -> ProcessPoolExecutor:
-    """A pool of ``jobs`` processes whose workers ignore Ctrl-C."""
-    return ProcessPoolExecutor(max_workers=jobs, initializer=_init, initargs=(initializer, initargs))
+    """A pool of ``jobs`` processes whose workers ignore Ctrl-C, started now (:func:`_launch`)."""
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_init, initargs=(initializer, initargs))
+    _launch(pool)
+    return pool
+
+
+def _launch(pool: ProcessPoolExecutor) -> None:
+    """Start the workers with Ctrl-C ignored from their first instruction: a worker forked while
+    the parent takes SIGINT would be interrupted if Ctrl-C came before its initializer ran, and
+    print a traceback of its own. The parent ignores SIGINT only while it forks them (the first
+    submit forks every worker of a fork-context pool), then takes it again."""
+    if threading.current_thread() is not threading.main_thread():
+        return   # only the main thread may set a handler; a pool made elsewhere starts as it would
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        pool.submit(int)   # a no-op task: it starts the workers
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_DFL if old is None else old)
 
 
 def stop(pool: ProcessPoolExecutor) -> None:
