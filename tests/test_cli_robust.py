@@ -320,12 +320,14 @@ def test_help_and_bad_arguments_do_not_wait_for_the_heavy_imports():
     assert proc.stdout.strip().splitlines()[-1] == "[]", proc.stdout + proc.stderr
 
 
+@pytest.mark.slow   # a new interpreter importing the whole package (about 3 s)
 def test_perf_does_not_import_the_command_line():
     code = "import sys, twin.perf\nprint('twin.cli' in sys.modules)"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.stdout.strip() == "False", proc.stderr
 
 
+@pytest.mark.slow   # two runs of the twin, with and without the bars (about 4 s)
 def test_progress_is_shown_on_a_terminal_or_when_asked(monkeypatch, tmp_path, capsys):
     class Args:
         progress = None

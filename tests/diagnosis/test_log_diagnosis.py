@@ -102,6 +102,7 @@ def test_consistency_is_the_weighted_chi_square():
     assert c["p"] == pytest.approx(math.erfc(1.0), rel=1e-9) and c["agree"] is True
 
 
+@pytest.mark.slow   # one shift's calibration, re-simulated (about 3 s)
 def test_torque_bias_recovered_in_one_shift(short):
     """One shift of the short log calibrated: the logged torque's gain and offset (the inverter's
     estimate, its bias in the key) within 3 sigma of the key, each sigma the fit's own (its Jacobian,
