@@ -159,6 +159,19 @@ def test_testbench_vehicle_logs_writes_logs_their_maps_and_a_key_apart(tmp_path,
     assert "EngineTorqueActual" in printed and "shift events from gear_actual (used)" in printed
 
 
+def test_testbench_vehicle_logs_effect_none_writes_logs_without_effects(tmp_path, capsys):
+    # 'none' turns off the per-log draw (the false-positive bank of docs/vehicle_logs.md); seed 2018
+    # draws an effect in one of the first two truck logs at least, so the test fails if 'none' is ignored
+    out, key = tmp_path / "logs", tmp_path / "key.json"
+    drawn = tmp_path / "drawn"
+    assert main(["testbench", "--vehicle-logs", str(drawn), "--answers", str(tmp_path / "drawn.json"), "--model",
+                 "amt_truck", "--count", "2", "--duration-s", "6"]) == 0
+    assert any(a["effects"] for a in json.loads((tmp_path / "drawn.json").read_text())["logs"].values())
+    assert main(["testbench", "--vehicle-logs", str(out), "--answers", str(key), "--model", "amt_truck", "--count", "2",
+                 "--duration-s", "6", "--effect", "none"]) == 0
+    assert [a["effects"] for a in json.loads(key.read_text())["logs"].values()] == [[], []]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("path", list_scenarios(), ids=lambda p: p.stem)
 def test_every_shipped_scenario_runs_through_twin_run(tmp_path, path):

@@ -354,7 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     tb.add_argument("--out", metavar="DIR", help="output folder for recording.csv")
     tb.add_argument("--effect", action="append", default=[], metavar="ID[:KEY=VALUE,...]",
                     help="an effect of the library (twin effects lists them) with its options and parameters; "
-                         "repeatable (default: none, the nominal rig; with --vehicle-logs, drawn for each log)")
+                         "repeatable (default: none, the nominal rig; --vehicle-logs: drawn per log, 'none' for none)")
     tb.add_argument("--answer", metavar="FILE", help="where the answer key goes (default: DIR.answer.json, beside "
                     "--out and outside it)")
     tb.add_argument("--seed", type=SEED, default=2018, help="seed of the rig's tolerances and noise")

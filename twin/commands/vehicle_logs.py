@@ -48,7 +48,13 @@ def vehicle_logs_command(args, progress) -> int | None:
 
     model = args.model or DEFAULT_MODEL
     layout = load_layout(model)
-    effects = [parse_effect_arg(e, layout) for e in args.effect] if args.effect else None
+    if args.effect and "none" in args.effect and len(args.effect) > 1:
+        raise TwinInputError("twin testbench", "--effect", "expected 'none' alone (every log without an effect) or "
+                             "effect ids, not both")
+    if args.effect == ["none"]:
+        effects = []     # every log without an effect: the false-positive bank
+    else:
+        effects = [parse_effect_arg(e, layout) for e in args.effect] if args.effect else None
     t0 = time.perf_counter()
     index = write_vehicle_logs(args.vehicle_logs, args.answers, model=model, count=args.count or 1,
                                duration_s=args.duration_s or 180.0, seed=args.seed, effects=effects, force=args.force,
