@@ -24,6 +24,8 @@ the held-out variants are only compared with them.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import inspect
 import json
 import math
 import sys
@@ -35,6 +37,7 @@ import numpy as np
 from twin.diagnosis.search import Diagnosis
 from twin.diagnosis.stats import engagement_segments, segment_masks
 from twin.diagnosis.verdict import diagnose
+from twin.errors import TwinInputError
 from twin.io.outputs import write_text
 from twin.io.recording import write_recording
 from twin.io.scenario import load_scenario
@@ -106,13 +109,40 @@ def allowance_from(excess: list[dict[str, list[float]]]) -> dict[str, list[float
     return {c: [round(math.sqrt(max(0.0, max(e[c][j] for e in excess))), 2) for j in range(n_seg)] for c in channels}
 
 
-def _recordings(variant: str, scenario, seeds: int, folder: Path, first_seed: int = FIRST_SEED) -> list[Path]:
+def rig_config(variant: str, changes: dict[str, float]) -> dict:
+    """The ``config=`` option of a zoo variant's recorder with ``changes`` to its fields (one part
+    of the rig's form removed or changed, to trace what form buys); {} for none."""
+    if not changes:
+        return {}
+    if variant == BENCH:
+        raise TwinInputError("--rig-config", variant, "the bench has no stepping configuration; expected zoo variants")
+    default = inspect.signature(zoo.get(variant)._module().record).parameters.get("config")
+    if default is None or not dataclasses.is_dataclass(default.default):
+        raise TwinInputError("--rig-config", variant, "this variant takes no configuration")
+    fields = {f.name: f.type for f in dataclasses.fields(default.default)}
+    unknown = [k for k in changes if k not in fields]
+    if unknown:
+        raise TwinInputError("--rig-config", unknown[0], f"expected a field of {variant}'s configuration: "
+                             f"{', '.join(fields)}")
+    cast = {}
+    for k, v in changes.items():
+        kind = type(getattr(default.default, k))
+        try:
+            cast[k] = kind(v)
+        except ValueError:
+            raise TwinInputError("--rig-config", k, f"expected a {kind.__name__}, got {v!r}") from None
+    return {"config": dataclasses.replace(default.default, **cast)}
+
+
+def _recordings(variant: str, scenario, seeds: int, folder: Path, first_seed: int = FIRST_SEED,
+                changes: dict | None = None) -> list[Path]:
     paths = []
+    options = rig_config(variant, changes or {})
     for k in range(seeds):
         if variant == BENCH:
             rec, _, _ = record_case(scenario, (), seed=first_seed + k)
         else:
-            rec, _ = zoo.record(variant, scenario, (), seed=first_seed + k)
+            rec, _ = zoo.record(variant, scenario, (), seed=first_seed + k, **options)
         path = folder / f"{variant}_{k}.csv"
         write_recording(path, rec)
         paths.append(path)
@@ -126,7 +156,7 @@ CONFIGS = ("default", "none", "measured", "options")
 
 def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: int, *, jobs: int = 2,
             config: str = "default", diagnoses: bool = True, excess: bool = True,
-            first_seed: int = FIRST_SEED, refit_all: bool = False) -> dict:
+            first_seed: int = FIRST_SEED, refit_all: bool = False, rig_changes: dict | None = None) -> dict:
     """The allowance from the training variants, and every recording's statistics with the
     diagnosis in ``config`` (CONFIGS): ``default`` (what twin diagnose runs: the allowance recorded
     in twin.diagnosis.rules), ``none`` (no allowance), ``measured`` (the allowance measured here)
@@ -134,11 +164,12 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
     alone; ``excess`` False: the diagnoses alone (no allowance measured). Every row keeps each
     candidate's evidence, so that what a difference of form buys each effect can be read off;
     ``refit_all``: every candidate refitted and polished (twin.diagnosis.verdict.diagnose), so that
-    each effect's evidence is its best fit's, not only the two the screening ranks first."""
+    each effect's evidence is its best fit's, not only the two the screening ranks first.
+    ``rig_changes``: fields of the training variants' configuration changed (:func:`rig_config`)."""
     scenario = load_scenario(scenario_name)
     with tempfile.TemporaryDirectory(prefix="twin-allowance-") as tmp:
         folder = Path(tmp)
-        train_paths = {v: _recordings(v, scenario, seeds, folder, first_seed) for v in train}
+        train_paths = {v: _recordings(v, scenario, seeds, folder, first_seed, rig_changes) for v in train}
         held_paths = {v: _recordings(v, scenario, seeds, folder, first_seed) for v in held_out}
         excess_of = {v: [excess_variance(scenario, p, jobs=jobs) for p in ps] for v, ps in train_paths.items()} \
             if excess else {}
@@ -173,7 +204,7 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
             "MODEL_FORM_WINDOW_SIGMA": max((r["whitened_peak_sigma"] for r in trained), default=None),
             "MODEL_FORM_EVIDENCE": model_form_evidence(rows, len(scenario.spec.shifts)),
             "MODEL_FORM_EVIDENCE_BY_EFFECT": model_form_evidence_by_effect(rows, len(scenario.spec.shifts)),
-            "refit_all": refit_all,
+            "refit_all": refit_all, "rig_config": dict(rig_changes or {}),
             "rows": rows}
 
 
@@ -195,12 +226,27 @@ def main(argv=None) -> int:
     ap.add_argument("--diagnoses-only", action="store_true", help="run the diagnoses, measure no allowance")
     ap.add_argument("--refit-all", action="store_true", help="refit and polish every candidate of every diagnosis "
                     "(each effect's own evidence; several times slower)")
+    ap.add_argument("--rig-config", action="append", default=[], metavar="FIELD=VALUE",
+                    help="change a field of the training variants' configuration (e.g. breakaway_ratio=1.0 on "
+                         "stepped): what one part of the rig's form buys; repeatable")
     ap.add_argument("--out", help="also write the measurement as JSON here")
     args = ap.parse_args(argv)
+    changes = {}
+    for item in args.rig_config:
+        key, eq, value = item.partition("=")
+        if not eq:
+            ap.error(f"--rig-config: expected FIELD=VALUE, got {item!r}")
+        changes[key] = value
+    try:   # before any work: a field the variant lacks, or a value of the wrong kind
+        for v in args.train.split(","):
+            rig_config(v, changes)
+    except TwinInputError as e:
+        print(f"python -m twin.diagnosis.allowance: error: {e}", file=sys.stderr)
+        return 2
     out = measure(args.scenario, args.train.split(","), [v for v in args.held_out.split(",") if v],
                   args.seeds, jobs=args.jobs, config=args.config,
                   diagnoses=not args.allowance_only, excess=not args.diagnoses_only, first_seed=args.first_seed,
-                  refit_all=args.refit_all)
+                  refit_all=args.refit_all, rig_changes=changes)
     text = json.dumps(out, indent=2)
     if args.out:
         write_text(args.out, text + "\n")
