@@ -84,6 +84,7 @@ def score_log(result: dict, answer: dict, signature_sigma: float, nominal_mass_k
     cal = result["calibration"]
     est = answer["sensors"]["torque_estimate"]
     cand = next((c for c in result["candidates"] if c["key"] == result["verdict_candidate"]), None)
+    best = max(result["candidates"], key=lambda c: c["bic_gain"], default=None)
     held = result.get("heldout", {})
     n_shifts = sum(1 for s in result["segments"] if s["kind"] == "shift")
     mass = None
@@ -100,6 +101,10 @@ def score_log(result: dict, answer: dict, signature_sigma: float, nominal_mass_k
             "heldout_reduction": held.get("mean_reduction_fitted") if cand else held.get("mean_reduction_calibrated"),
             "heldout_reduction_calibrated": held.get("mean_reduction_calibrated"),
             "shifts": n_shifts, "shifts_key": len(answer["shifts"]), "segments": len(result["segments"]),
+            # the best variant's log-level BIC gain, named or not, and its replication on the held-out
+            # shifts: what a difference of form buys on a log without an effect
+            "best_variant": best["key"] if best else None, "best_bic_gain": best["bic_gain"] if best else None,
+            "replication_bic_gain": (result.get("replication") or {}).get("bic_gain"),
             "wall_time_s": result["wall_time_s"], "wall_per_shift_s": result["wall_time_s"] / max(n_shifts, 1)}
 
 
