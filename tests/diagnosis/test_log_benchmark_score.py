@@ -31,7 +31,8 @@ def test_a_none_log_keeps_its_best_variants_gain_below_the_rule():
     res = _result("none", "none", [_cand("inertia_error[wheel2]", 7.5), _cand("backlash", -3.0)])
     row = score_log(res, _answer(), 0.0, 1500.0)
     assert row["correct"] and row["kind"] == "none" and row["shifts"] == 3
-    assert (row["best_variant"], row["best_bic_gain"], row["replication_bic_gain"]) == ("inertia_error[wheel2]", 7.5, None)
+    best = (row["best_variant"], row["best_bic_gain"], row["replication_bic_gain"])
+    assert best == ("inertia_error[wheel2]", 7.5, None)
 
 
 def test_a_named_effect_on_a_none_log_is_a_false_positive_with_its_replication():
