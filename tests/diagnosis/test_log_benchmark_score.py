@@ -43,3 +43,29 @@ def test_a_named_effect_on_a_none_log_is_a_false_positive_with_its_replication()
     assert row["gain_z"] == pytest.approx(1.0)          # (1.01 - 1.0) / 0.01
     out = summary([row, score_log(_result("none", "none", []), _answer(), 0.0, 1500.0)])
     assert (out["false_positives_none"], out["n_none"]) == (1, 2)
+
+
+def _variant(key, gain, std):
+    return {"key": key, "id": "inertia_error", "options": {"member": key.split("[")[1][:-1]}, "held": {},
+            "bic_gain": gain, "params": {"factor": {"value": 0.5 if std == float("inf") else 1.3, "std": std}}}
+
+
+def test_a_variant_at_an_end_of_its_range_is_listed_not_named():
+    # the profile peaks at the parameter's bound (factor 0.5, infinite sigma): no finite interval,
+    # so the best identified variant is taken, and with none above EVIDENCE_MIN the verdict is none
+    from twin.diagnosis.log_diagnosis import LogDiagnosis, identified
+    from twin.diagnosis.rules import EVIDENCE_MIN
+    from twin.io.layouts import load_layout
+
+    dx = LogDiagnosis.__new__(LogDiagnosis)
+    dx.layout = load_layout("ev_two_speed_vehicle")
+    wheel = dx.layout.members[-1].name
+    key = f"inertia_error[{wheel}]"
+    at_end, inside = _variant(key, 100.0, float("inf")), _variant(key, 30.0, 0.1)
+    assert not identified(at_end) and identified(inside)
+    v = dx._verdict([at_end, inside])
+    assert v["verdict"].label == f"inertia_error[{wheel}]" and v["candidate"] is inside
+    assert v["unidentified"] == [at_end["key"]]
+    weak = _variant(f"inertia_error[{wheel}]", EVIDENCE_MIN - 1, 0.1)
+    v = dx._verdict([at_end, weak])
+    assert v["verdict"].label == "none" and v["unidentified"] == [at_end["key"]]

@@ -56,6 +56,8 @@ def cmd_diagnose_log(args, progress) -> int:
           f"{result['wall_time_s']:.1f} s); held-out shifts: "
           f"{'-' if held is None else f'{100 * held:.0f}%'} lower residual RMS than the nominal twin; wrote "
           f"{args.out}/log_diagnosis.json, log_segments.csv and log_overlay.png")
+    if result.get("unidentified"):
+        print(f"not named, at an end of its range (no finite interval): {', '.join(result['unidentified'])}")
     return 0
 
 

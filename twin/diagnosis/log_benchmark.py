@@ -105,6 +105,7 @@ def score_log(result: dict, answer: dict, signature_sigma: float, nominal_mass_k
             # shifts: what a difference of form buys on a log without an effect
             "best_variant": best["key"] if best else None, "best_bic_gain": best["bic_gain"] if best else None,
             "replication_bic_gain": (result.get("replication") or {}).get("bic_gain"),
+            "unidentified": list(result.get("unidentified", [])),
             "wall_time_s": result["wall_time_s"], "wall_per_shift_s": result["wall_time_s"] / max(n_shifts, 1)}
 
 

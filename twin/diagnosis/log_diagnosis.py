@@ -24,7 +24,9 @@
 4. **Verdict.** The variant of largest BIC gain if that reaches ``EVIDENCE_MIN`` (10, "very
    strong" on Kass and Raftery's scale), ``indistinguishable`` if the runner-up is within
    ``TIE_MARGIN``; else ``none``. (A shared profile that peaks at an end of the parameter's range
-   gives the value there with an infinite sigma: the log asks for more than the range holds.) A
+   gives the value there with an infinite sigma: the log asks for more than the range holds. Such
+   a variant is not identified: it is listed as ``unidentified`` and never named, and the verdict
+   goes to the best identified one.) A
    named effect must also be **replicated** on the held-out
    shifts: at its value fitted on the training shifts, the held-out shifts' summed evidence for it
    (from their profiles) must itself reach ``EVIDENCE_MIN`` in BIC gain, the naming rule out of
@@ -142,7 +144,7 @@ class LogDiagnosis:
             verdict["replicated"] = None if verdict["replication"] is None else verdict["replication"]["replicated"]
             if verdict["replicated"] is False:   # not carried to the held-out shifts: no verdict
                 verdict = dict(self._verdict([]), named=verdict["verdict"].label, replicated=False,
-                               replication=verdict["replication"])
+                               replication=verdict["replication"], unidentified=verdict["unidentified"])
                 calibration = self._calibration(verdict)
             self.overlay = self._overlay(verdict)
         finally:
@@ -233,17 +235,22 @@ class LogDiagnosis:
                 "appears_in": appears}
 
     def _verdict(self, candidates: list[dict]) -> dict:
+        # a variant whose shared profile peaks at an end of its parameter's range has no finite
+        # interval: the log asks for more than the effect holds, a difference it only imitates. It is
+        # reported (``unidentified``), never named (module docstring, 4.)
+        unidentified = [c["key"] for c in candidates if not identified(c) and c["bic_gain"] >= EVIDENCE_MIN]
+        candidates = [c for c in candidates if identified(c)]
         best = candidates[0] if candidates else None
         if best is None or best["bic_gain"] < EVIDENCE_MIN:
             return {"verdict": Verdict(kind=VerdictKind.NONE), "candidate": None,
-                    "margin": None if best is None else best["bic_gain"]}
+                    "margin": None if best is None else best["bic_gain"], "unidentified": unidentified}
         values = {n: p["value"] for n, p in best["params"].items() if p["value"] is not None}
         inst = self.instance(best, values)
         tied = tuple(c["key"] for c in candidates[1:] if best["bic_gain"] - c["bic_gain"] < TIE_MARGIN)
         kind = VerdictKind.INDISTINGUISHABLE if tied else VerdictKind.EFFECTS
         runner = candidates[1]["bic_gain"] if len(candidates) > 1 else None
         return {"verdict": Verdict(kind=kind, effects=(inst,), tied=tied), "candidate": best,
-                "margin": None if runner is None else best["bic_gain"] - runner}
+                "margin": None if runner is None else best["bic_gain"] - runner, "unidentified": unidentified}
 
     def instance(self, cand: dict, values: dict) -> EffectInstance:
         """The candidate's effect with ``values`` for its profiled parameter, its others as screened."""
@@ -342,11 +349,18 @@ class LogDiagnosis:
                 "verdict": v.label, "verdict_detail": v.to_json(), "verdict_margin": verdict["margin"],
                 "verdict_replicated": verdict.get("replicated"), "verdict_not_replicated": verdict.get("named"),
                 "replication": verdict.get("replication"),
+                "unidentified": list(verdict.get("unidentified", [])),
                 "verdict_candidate": verdict["candidate"]["key"] if verdict["candidate"] else None,
                 "evidence_min": EVIDENCE_MIN, "tie_margin": TIE_MARGIN, "consistency_alpha": CONSISTENCY_ALPHA,
                 "screened": [{"key": k, **{x: y for x, y in r.items() if x != "values"}, "values": dict(r["values"])}
                              for k, r in ranked], "candidates": candidates, "calibration": calibration,
                 "heldout": held, "segments": segs, "notes": list(self.data.notes)}
+
+
+def identified(candidate: dict) -> bool:
+    """Whether a variant's shared value has a finite interval (its profile does not peak at an end
+    of the parameter's range)."""
+    return all(math.isfinite(p["std"]) for p in candidate["params"].values() if p["std"] is not None)
 
 
 def _value(p, x: float) -> float:
