@@ -51,8 +51,7 @@ def _variant(key, gain, std):
 
 
 def test_a_variant_at_an_end_of_its_range_is_listed_not_named():
-    # the profile peaks at the parameter's bound (factor 0.5, infinite sigma): no finite interval,
-    # so the best identified variant is taken, and with none above EVIDENCE_MIN the verdict is none
+    # the profile peaks at the parameter's bound (factor 0.5, infinite sigma): no finite interval
     from twin.diagnosis.log_diagnosis import LogDiagnosis, identified
     from twin.diagnosis.rules import EVIDENCE_MIN
     from twin.io.layouts import load_layout
@@ -63,9 +62,12 @@ def test_a_variant_at_an_end_of_its_range_is_listed_not_named():
     key = f"inertia_error[{wheel}]"
     at_end, inside = _variant(key, 100.0, float("inf")), _variant(key, 30.0, 0.1)
     assert not identified(at_end) and identified(inside)
+    # the strongest is unidentified: a runner-up may be the same difference, so none is named
     v = dx._verdict([at_end, inside])
-    assert v["verdict"].label == f"inertia_error[{wheel}]" and v["candidate"] is inside
-    assert v["unidentified"] == [at_end["key"]]
-    weak = _variant(f"inertia_error[{wheel}]", EVIDENCE_MIN - 1, 0.1)
-    v = dx._verdict([at_end, weak])
-    assert v["verdict"].label == "none" and v["unidentified"] == [at_end["key"]]
+    assert v["verdict"].label == "none" and v["candidate"] is None and v["unidentified"] == [at_end["key"]]
+    # an identified variant stronger than an unidentified one is named, the other listed
+    v = dx._verdict([_variant(key, 120.0, 0.1), at_end])
+    assert v["verdict"].label == key and v["unidentified"] == [at_end["key"]]
+    weak = _variant(key, EVIDENCE_MIN - 1, 0.1)
+    v = dx._verdict([weak, at_end])
+    assert v["verdict"].label == "none"

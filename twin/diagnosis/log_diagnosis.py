@@ -25,8 +25,8 @@
    strong" on Kass and Raftery's scale), ``indistinguishable`` if the runner-up is within
    ``TIE_MARGIN``; else ``none``. (A shared profile that peaks at an end of the parameter's range
    gives the value there with an infinite sigma: the log asks for more than the range holds. Such
-   a variant is not identified: it is listed as ``unidentified`` and never named, and the verdict
-   goes to the best identified one.) A
+   a variant is not identified: it is listed as ``unidentified`` and never named; where it is the
+   strongest the verdict is ``none``, else it goes to the best identified one.) A
    named effect must also be **replicated** on the held-out
    shifts: at its value fitted on the training shifts, the held-out shifts' summed evidence for it
    (from their profiles) must itself reach ``EVIDENCE_MIN`` in BIC gain, the naming rule out of
@@ -237,8 +237,13 @@ class LogDiagnosis:
     def _verdict(self, candidates: list[dict]) -> dict:
         # a variant whose shared profile peaks at an end of its parameter's range has no finite
         # interval: the log asks for more than the effect holds, a difference it only imitates. It is
-        # reported (``unidentified``), never named (module docstring, 4.)
+        # reported (``unidentified``), never named; and where it is the strongest, no other is named
+        # either, since a runner-up's evidence is taken against the same calibrated twin and may be
+        # the same difference (module docstring, 4.)
         unidentified = [c["key"] for c in candidates if not identified(c) and c["bic_gain"] >= EVIDENCE_MIN]
+        if candidates and not identified(candidates[0]) and candidates[0]["bic_gain"] >= EVIDENCE_MIN:
+            return {"verdict": Verdict(kind=VerdictKind.NONE), "candidate": None, "margin": candidates[0]["bic_gain"],
+                    "unidentified": unidentified}
         candidates = [c for c in candidates if identified(c)]
         best = candidates[0] if candidates else None
         if best is None or best["bic_gain"] < EVIDENCE_MIN:
