@@ -162,11 +162,14 @@ def test_testbench_vehicle_logs_writes_logs_their_maps_and_a_key_apart(tmp_path,
 def test_testbench_vehicle_logs_effect_none_writes_logs_without_effects(tmp_path, capsys):
     # 'none' turns off the per-log draw (the false-positive bank of docs/vehicle_logs.md); seed 2018
     # draws an effect in one of the first two truck logs at least, so the test fails if 'none' is ignored
+    import numpy as np
+
+    from twin.io.layouts import load_layout
+    from twin.rig.vehicle_logs import draw_effects
+
     out, key = tmp_path / "logs", tmp_path / "key.json"
-    drawn = tmp_path / "drawn"
-    assert main(["testbench", "--vehicle-logs", str(drawn), "--answers", str(tmp_path / "drawn.json"), "--model",
-                 "amt_truck", "--count", "2", "--duration-s", "6"]) == 0
-    assert any(a["effects"] for a in json.loads((tmp_path / "drawn.json").read_text())["logs"].values())
+    layout = load_layout("amt_truck")   # log k draws from the stream (seed, k, 4): the draw the flag turns off
+    assert any(draw_effects(layout, np.random.default_rng([2018, k, 4])) for k in range(2))
     assert main(["testbench", "--vehicle-logs", str(out), "--answers", str(key), "--model", "amt_truck", "--count", "2",
                  "--duration-s", "6", "--effect", "none"]) == 0
     assert [a["effects"] for a in json.loads(key.read_text())["logs"].values()] == [[], []]
