@@ -51,3 +51,14 @@ def test_the_upshift_is_a_near_miss_that_only_the_rigs_breakaway_catches():
         first = answer["events"][0]
         lock_after[ratio] = first["locked_s"][on_coming] - first["actuated_s"]
     assert lock_after[1.15] < 0.06 < lock_after[1.0]
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--rig-config", "breakaway_ratio", "--train", "stepped"], "breakaway_ratio"),
+    (["--rig-config", "breakaway=1.0", "--train", "stepped"], "breakaway"),
+])
+def test_the_allowance_tool_refuses_a_bad_rig_config_in_one_line_before_any_work(argv, field, capsys):
+    from twin.diagnosis.allowance import main
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and f"--rig-config: {field}:" in err

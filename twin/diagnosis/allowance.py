@@ -119,7 +119,7 @@ def rig_config(variant: str, changes: dict[str, float]) -> dict:
     default = inspect.signature(zoo.get(variant)._module().record).parameters.get("config")
     if default is None or not dataclasses.is_dataclass(default.default):
         raise TwinInputError("--rig-config", variant, "this variant takes no configuration")
-    fields = {f.name: f.type for f in dataclasses.fields(default.default)}
+    fields = [f.name for f in dataclasses.fields(default.default)]
     unknown = [k for k in changes if k not in fields]
     if unknown:
         raise TwinInputError("--rig-config", unknown[0], f"expected a field of {variant}'s configuration: "
@@ -233,11 +233,12 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     changes = {}
     for item in args.rig_config:
-        key, eq, value = item.partition("=")
-        if not eq:
-            ap.error(f"--rig-config: expected FIELD=VALUE, got {item!r}")
+        key, _, value = item.partition("=")
         changes[key] = value
-    try:   # before any work: a field the variant lacks, or a value of the wrong kind
+    try:   # before any work: no FIELD=VALUE, a field the variant lacks, or a value of the wrong kind
+        bad = next((item for item in args.rig_config if "=" not in item), None)
+        if bad is not None:
+            raise TwinInputError("--rig-config", bad, "expected FIELD=VALUE")
         for v in args.train.split(","):
             rig_config(v, changes)
     except TwinInputError as e:
