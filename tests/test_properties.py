@@ -100,6 +100,23 @@ def _scale(*arrays) -> float:
     return max([1.0] + [float(np.abs(a).max()) for a in arrays if np.size(a)])
 
 
+def test_equal_ratio_sets_keep_the_independent_complement_well_conditioned():
+    # Both sets of ratio r_r/r_s = 2.2 tie ring 1 to ring 2 in neutral; rings-first would take both
+    # as independent and leave T with cond 5e5 (a hypothesis example: the jump then differed from
+    # the SVD complement's by 1.4e-7 rad/s). The choice must keep cond(T) near the SVD's (1) and
+    # the jump must agree to 1e-8 of its scale, the same tolerance as the property below.
+    params = LAYOUT.nominal().replace(
+        r_s1=0.0072638354994121876, r_p1=0.004358313497008446, r_r1=0.01598046249342908,
+        r_s2=0.00999999999999999, r_p2=0.005999885038003629, r_r2=0.021999770076007247,
+        I_s1=0.1, I_s2=0.1, I_p1=0.01, I_p2=0.01, I_c=0.1, I_r1=0.1, I_r2=0.1, m_p1=1.0, m_p2=1.0, n_planets=1.0)
+    red = build_reduced(LAYOUT, params)
+    topo = red.topology("neutral")
+    assert np.linalg.cond(red.complement(topo, "independent")) < 100.0
+    v_minus, impulse = np.zeros(len(red.coords)), np.eye(len(red.coords))[-1] * 0.01
+    np.testing.assert_allclose(red.jump(topo, v_minus, impulse, "independent"),
+                               red.jump(topo, v_minus, impulse, "svd"), rtol=0, atol=1e-8)
+
+
 @FAST
 @given(jump_cases())
 def test_jump_is_the_same_for_every_complement(case):

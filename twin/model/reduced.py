@@ -27,6 +27,9 @@ from twin.model.couplings import expand_rows, planet_bodies
 from twin.model.layout import Layout, Params
 
 RANK_RTOL = 1e-10  # singular values below this fraction of the largest count as zero
+# an independent-coordinate choice must leave the dependent columns this fraction of Phi's smallest
+# nonzero singular value; every shipped layout's choice keeps 0.12 or more (docs/paper.md)
+CHOICE_RTOL = 1e-2
 
 
 @dataclass(frozen=True)
@@ -213,18 +216,34 @@ def nullspace_qr(phi: np.ndarray) -> np.ndarray:
 
 def choose_independent(phi: np.ndarray, preferred: Sequence[int]) -> tuple[int, ...]:
     """Independent coordinates, taken greedily in ``preferred`` order (then the rest): a
-    coordinate is independent if the dependent ones can still absorb every constraint."""
+    coordinate is independent if the dependent ones can still absorb every constraint, and
+    absorb it well: their columns keep CHOICE_RTOL of Phi's smallest nonzero singular value.
+    (Two rings of sets with equal ratios are tied in neutral; taking both as independent
+    leaves a dependent block singular to roundoff and T = -Phi_d^+ Phi_i ill-conditioned.)
+    If no choice is that well conditioned, the rank alone decides."""
     n = phi.shape[1]
     rank = matrix_rank(phi)
     order = list(dict.fromkeys(list(preferred) + list(range(n))))
-    independent: list[int] = []
-    for j in order:
-        trial = [i for i in range(n) if i not in independent and i != j]
-        if matrix_rank(phi[:, trial]) == rank:
-            independent.append(j)
+    floor = CHOICE_RTOL * _singular(phi, rank)
+    for well_conditioned in (True, False):
+        independent: list[int] = []
+        for j in order:
+            if len(independent) == n - rank:
+                break
+            trial = [i for i in range(n) if i not in independent and i != j]
+            absorbs = matrix_rank(phi[:, trial]) == rank
+            if absorbs and (not well_conditioned or _singular(phi[:, trial], rank) >= floor):
+                independent.append(j)
         if len(independent) == n - rank:
             break
     return tuple(sorted(independent, key=order.index))
+
+
+def _singular(a: np.ndarray, k: int) -> float:
+    """The k-th largest singular value (k >= 1); inf for k = 0 (no constraint to absorb)."""
+    if k == 0:
+        return np.inf
+    return float(np.linalg.svd(a, compute_uv=False)[k - 1])
 
 
 def independent_complement(phi: np.ndarray, independent: Sequence[int]) -> np.ndarray:
