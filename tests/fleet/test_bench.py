@@ -30,6 +30,10 @@ def test_a_short_bench_has_consistent_figures(capsys):
     assert r["speedup_2_vs_1"] == pytest.approx(r["runs"][1]["throughput_per_s"] / r["runs"][0]["throughput_per_s"])
     assert r["overhead_per_task_vs_direct_s"] == pytest.approx(r["runs"][0]["wall_s"] / 2 - r["task_s"])
     assert r["bytes_in_per_task"] > 0 and r["bytes_out_per_task"] > r["bytes_in_per_task"] / 10
+    plain = r["plain_processes"]   # the same batch in 1 and 2 plain processes, without Dask
+    assert [p["processes"] for p in plain] == [1, 2] and all(p["task_s"] > 0 for p in plain)
+    assert r["plain_speedup_2_vs_1"] == pytest.approx(plain[0]["wall_s"] / plain[1]["wall_s"], rel=1e-12)
+    assert "without Dask" in bench_table(r)
     assert "speed-up 2 vs 1 worker" in bench_table(r) and len(r["extrapolation"]) == 3
     assert main(["fleet", "bench", "bench_base", "--tasks", "1"]) == 2   # at least 2 tasks
     assert "--tasks" in capsys.readouterr().err

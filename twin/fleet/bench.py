@@ -11,7 +11,11 @@ nominal, so that no two are alike), the function a sweep runs (:func:`twin.fleet
    path the commands take (no store). Throughput = tasks / wall time; the speed-up is the ratio of
    the two; the overhead per task is the 1-worker wall time per task less T (against a direct
    call) and less the task's own time measured on the worker (Dask's share);
-3. **data moved per task**: the pickled task (function reference and arguments) and its record.
+3. **the same without Dask**: the batch in 1, then 2 plain worker processes (a process pool, one
+   warm-up task each, the tasks handed out one at a time as they finish): their speed-up is what
+   the machine itself gives two processes, the reference for Dask's, and their task times say how
+   much a task slows when both cores compute;
+4. **data moved per task**: the pickled task (function reference and arguments) and its record.
 
 From these, an extrapolation to 10, 100 and 1000 workers under stated assumptions
 (:func:`extrapolate`). The machine's load average is recorded beside the numbers: a loaded
@@ -66,13 +70,35 @@ def bench_vary(scenario: str, tasks: int) -> str:
     return f"capacity.{clutch.name}={(1 - BENCH_SPREAD) * cap!r}:{(1 + BENCH_SPREAD) * cap!r}:{tasks}"
 
 
+def _call(task):
+    t0 = time.perf_counter()
+    task.fn(*task.args)
+    return time.perf_counter() - t0
+
+
+def plain_processes(batch: list, processes: int = 2) -> dict:
+    """The batch in ``processes`` plain worker processes (no Dask), after one warm-up task each:
+    wall time and the mean task time inside the processes."""
+    from twin.sim.workers import map_tasks, stop, worker_pool
+
+    pool = worker_pool(processes)
+    try:
+        map_tasks(pool, _call, [batch[0]] * processes)
+        t0 = time.perf_counter()
+        times = map_tasks(pool, _call, batch)
+        wall = time.perf_counter() - t0
+    finally:
+        stop(pool)
+    return {"processes": processes, "wall_s": wall, "task_s": statistics.fmean(times)}
+
+
 def fleet_bench(scenario: str = BENCH_SCENARIO, *, tasks: int = 8, worker_counts=WORKER_COUNTS, progress=None,
                 say: Callable[[str], None] | None = None) -> dict:
     """Measure (see the module); returns the figures as a dict (``bench_table`` prints it)."""
     plan = plan_sweep(scenario, [bench_vary(scenario, tasks)])
     batch = sweep_tasks(plan)
     load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    stages = progress_of(progress).task("fleet bench", total=1 + len(worker_counts), unit="stage")
+    stages = progress_of(progress).task("fleet bench", total=2 + len(worker_counts), unit="stage")
     sweep_task(*batch[0].args)   # warm-up: imports and the first compile
     direct, records = [], []
     for t in batch:
@@ -84,6 +110,8 @@ def fleet_bench(scenario: str = BENCH_SCENARIO, *, tasks: int = 8, worker_counts
             raise RuntimeError(f"bench task {t.label} failed: {rec['row']['error']}")
     stages.update(1, done="direct")
     task_s = statistics.fmean(direct)
+    plain = [plain_processes(batch, n) for n in worker_counts]
+    stages.update(1, done="plain processes")
     sizes_in = [len(pickle.dumps((t.fn, t.args))) for t in batch]
     sizes_out = [len(pickle.dumps(rec)) for rec in records]
     runs = {}
@@ -111,6 +139,8 @@ def fleet_bench(scenario: str = BENCH_SCENARIO, *, tasks: int = 8, worker_counts
         "scenario": str(plan.scenario.path), "vary": plan.varies[0].name, "tasks": tasks, "task_s": task_s, "task_s_min": min(direct),
         "task_s_max": max(direct), "runs": [runs[w] for w in worker_counts],
         "speedup_2_vs_1": runs[2]["throughput_per_s"] / runs[1]["throughput_per_s"] if 1 in runs and 2 in runs else None,
+        "plain_processes": plain,
+        "plain_speedup_2_vs_1": plain[0]["wall_s"] / plain[1]["wall_s"] if len(plain) > 1 else None,
         "overhead_per_task_vs_direct_s": overhead_direct,
         "overhead_per_task_dask_s": overhead_dask,
         "overhead_fraction_vs_direct": overhead_direct / task_s if one else None,
@@ -143,7 +173,10 @@ def bench_table(r: dict) -> str:
     for run in r["runs"]:
         lines.append(f"  {run['workers']:>7}  {run['wall_s']:>8.2f}  {run['throughput_per_s']:>19.3f}  "
                      f"{run['task_on_worker_s']:>18.3f}  {run['warm_up_s']:>11.2f}  {run['errors']:>6}")
+    plain = "; ".join(f"{p['processes']}: {p['wall_s']:.2f} s, a task {p['task_s']:.3f} s"
+                      for p in r["plain_processes"])
     lines += [f"  speed-up 2 vs 1 worker: {_f(r['speedup_2_vs_1'], '.2f')}x",
+              f"  without Dask, plain processes ({plain}): speed-up {_f(r['plain_speedup_2_vs_1'], '.2f')}x",
               f"  overhead per task (1 worker): {_f(r['overhead_per_task_vs_direct_s'], '.4f')} s against a direct call "
               f"({_f(100 * r['overhead_fraction_vs_direct'] if r['overhead_fraction_vs_direct'] is not None else None, '.1f')}"
               f"% of a task), {_f(r['overhead_per_task_dask_s'], '.4f')} s against the task's time on the worker "
