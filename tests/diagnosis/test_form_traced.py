@@ -62,3 +62,23 @@ def test_the_allowance_tool_refuses_a_bad_rig_config_in_one_line_before_any_work
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and f"--rig-config: {field}:" in err
+
+
+@pytest.mark.slow
+def test_what_form_buys_clutch_lag_on_stepped_is_at_the_engagements(tmp_path):
+    # stepped seed 7002 without an effect (a training recording of MODEL_FORM_EVIDENCE): clutch_lag
+    # gains 102.6 BIC units over the calibrated twin, all at the engagements; counted outside the
+    # engagement segments alone it loses (-6.1 measured: its parameter and calibration change cost
+    # more there than they buy). Bounds: above half the 102.6; below zero outside.
+    # (docs/diagnosis.md, "The evidence in the steady stretches")
+    from twin.diagnosis.verdict import diagnose
+    from twin.io.recording import write_recording
+
+    sc = load_scenario("bench_base")
+    rec, _ = zoo.record("stepped", sc, (), seed=7002)
+    path = tmp_path / "stepped_2.csv"
+    write_recording(path, rec)
+    result, _ = diagnose(sc, path, jobs=2)
+    lag = next(c for c in result.candidates if c.label == "clutch_lag")
+    assert lag.score > 51.3 and lag.steady_score < 0.0
+    assert result.verdict.label == "none"

@@ -12,7 +12,10 @@ Three numbers come out, each with the rule that turns the measurements into it:
 * ``MODEL_FORM_EVIDENCE``: likewise, the largest evidence (BIC units over the calibrated twin) that
   any effect of the library gains on a training recording with no effect, per engagement of the
   experiment: what a difference of form alone buys. An effect must gain more than that, times
-  its recording's engagements, to be named.
+  its recording's engagements, to be named;
+* ``MODEL_FORM_STEADY_EVIDENCE_PER_S``: the same evidence with the chi-square counted outside the
+  engagement segments alone, per second of the recording outside them: what form buys in the
+  steady stretches. An effect that gains more than that there is named too.
 
 No threshold is adjusted to any verdict: the numbers are the training rigs' own statistics, and
 the held-out variants are only compared with them.
@@ -82,6 +85,15 @@ def model_form_evidence(rows: list[dict], engagements: int) -> float | None:
     no effect (its candidates' scores), per engagement, to 0.1 BIC units; None with no rows."""
     gains = [max(r["candidates"].values(), default=0.0) for r in rows if r["group"] == "train"]
     return round(max(gains) / max(engagements, 1), 1) if gains else None
+
+
+def model_form_steady_evidence(rows: list[dict]) -> float | None:
+    """The most evidence any effect gained over the calibrated twin outside the engagement segments
+    (its candidates' steady scores) on a training recording with no effect, per second of the
+    recording outside them, to 0.01 BIC units; None with no rows."""
+    gains = [max(r["candidates_steady"].values(), default=0.0) / r["steady_s"] for r in rows
+             if r["group"] == "train" and r.get("steady_s")]
+    return round(max(gains), 2) if gains else None
 
 
 def model_form_evidence_by_effect(rows: list[dict], engagements: int) -> dict[str, float]:
@@ -194,6 +206,9 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
                                  "reduced_chi2": lvl["reduced_chi2"],
                                  "significance_sigma": lvl["significance_sigma"],
                                  "candidates": {c.label: c.score for c in result.candidates if c.effects},
+                                 "candidates_steady": {c.label: c.steady_score for c in result.candidates
+                                                       if c.effects},
+                                 "steady_s": lvl["steady_s"],
                                  "candidate_effects": {c.label: [e.id for e in c.effects]
                                                        for c in result.candidates if c.effects},
                                  "wall_time_s": result.wall_time_s})
@@ -204,6 +219,7 @@ def measure(scenario_name: str, train: list[str], held_out: list[str], seeds: in
             "MODEL_FORM_WINDOW_SIGMA": max((r["whitened_peak_sigma"] for r in trained), default=None),
             "MODEL_FORM_EVIDENCE": model_form_evidence(rows, len(scenario.spec.shifts)),
             "MODEL_FORM_EVIDENCE_BY_EFFECT": model_form_evidence_by_effect(rows, len(scenario.spec.shifts)),
+            "MODEL_FORM_STEADY_EVIDENCE_PER_S": model_form_steady_evidence(rows),
             "refit_all": refit_all, "rig_config": dict(rig_changes or {}),
             "rows": rows}
 

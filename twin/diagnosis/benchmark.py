@@ -107,6 +107,7 @@ def score(results: dict[str, DiagnosisResult], answers: dict) -> dict:
             "findings": len(res.findings),   # implausible calibrations (or sensors), each a claim in its own right
             # every candidate's evidence over the calibrated twin, to read the verdict's margins off
             "candidates": {c.label: c.score for c in res.candidates if c.effects},
+            "candidates_steady": {c.label: c.steady_score for c in res.candidates if c.effects},
         })
     out = _summary(rows)
     out["per_variant"] = {v: {k: x for k, x in _summary([r for r in rows if r["variant"] == v]).items() if k != "rows"}

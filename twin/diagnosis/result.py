@@ -133,6 +133,7 @@ class Candidate:
     bic_eff: float
     chi2: float                    # normalized residuals' sum of squares, priors included
     n_params: int                  # effect and calibration parameters
+    steady_score: float | None = None   # the score with the chi-square counted outside the engagements
 
     def params_json(self) -> dict:
         """The parameters as the flat ``chosen_params``: one effect's values and ``<name>_std`` at the top
@@ -153,13 +154,15 @@ class Candidate:
 
     def to_json(self) -> dict:
         return {"effect": self.label, "params": self.params_json(), "score": self.score, "bic_eff": self.bic_eff,
-                "chi2": self.chi2, "n_params": self.n_params, "effects": [e.to_json() for e in self.effects]}
+                "chi2": self.chi2, "n_params": self.n_params, "steady_score": self.steady_score,
+                "effects": [e.to_json() for e in self.effects]}
 
     @classmethod
     def from_json(cls, d: Mapping) -> Candidate:
         return cls(label=d["effect"], effects=tuple(FittedEffect.from_json(e) for e in d["effects"]),
                    score=float(d["score"]), bic_eff=float(d["bic_eff"]), chi2=float(d["chi2"]),
-                   n_params=int(d["n_params"]))
+                   n_params=int(d["n_params"]),
+                   steady_score=None if d.get("steady_score") is None else float(d["steady_score"]))
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -13,7 +13,12 @@ MODEL_FORM_EVIDENCE = 51.3   # ... or more: per engagement of the recording, the
                              # --diagnoses-only --seeds 10` (train stepped,daq; bench_base, seeds
                              # 7000-7009, the allowance below in place): 102.6 BIC units, clutch_lag
                              # on stepped_2, over its 2 engagements; docs/diagnosis.md has the 20
-                             # recordings' numbers
+                             # recordings' numbers (30 more, stepped 7010-7039: at most 92.2)
+MODEL_FORM_STEADY_EVIDENCE_PER_S = 3.9   # ... or, with the chi-square counted outside the engagement
+                             # segments alone, this per second of the recording outside them (and
+                             # EVIDENCE_MIN at least): the most any candidate gained there on 50
+                             # no-effect training recordings (stepped 7000-7039, daq 7000-7009), 17.75
+                             # (clutch_lag on stepped seed 7036) over 4.554 s; docs/diagnosis.md
 PAIR_RELATIVE = 0.10         # a second effect must add this share of the first one's evidence too
 TIE_MARGIN = 2.0             # BIC units: candidates closer than this cannot be told apart
 UNEXPLAINED_SIGMA = 8.0      # a window of the best model's residual above this ...
@@ -61,6 +66,12 @@ SIGNIFICANCE_ALPHA = 0.01
 # documented one (twin.diagnosis.search.Diagnosis.choose_controller_delay).
 CONTROLLER_DELAY_SEARCH = 1
 
+
+
+def steady_evidence_needed(steady_s: float) -> float:
+    """The evidence an effect must gain outside the engagement segments (over ``steady_s`` seconds
+    of the recording) to be named whatever it gains at the engagements."""
+    return max(EVIDENCE_MIN, MODEL_FORM_STEADY_EVIDENCE_PER_S * steady_s)
 
 
 def evidence_needed(engagements: int) -> float:

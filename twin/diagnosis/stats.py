@@ -88,6 +88,20 @@ def effective_bic(exp: Experiment, r: np.ndarray, prior: np.ndarray, k: int, tau
     return Stats(float(r @ r + prior @ prior), tau, n_eff, k, chi2_eff + k * math.log(n_eff))
 
 
+def steady_gain(exp: Experiment, base: tuple, fit: tuple, tau: dict, n_eff: float, keep: np.ndarray) -> float:
+    """The effective-BIC gain of ``fit`` over ``base`` (each (residual, prior, k)) with the
+    chi-square counted on the samples ``keep`` of every channel alone (outside the engagements);
+    the priors and the parameter penalty count in full. With every sample kept it is the gain of
+    :func:`effective_bic`."""
+    n = len(exp.recording.time_s)
+    (r0, p0, k0), (r1, p1, k1) = base, fit
+    d = 0.0
+    for i, c in enumerate(exp.channels):
+        a, b = r0[i * n:(i + 1) * n][keep], r1[i * n:(i + 1) * n][keep]
+        d += float(a @ a - b @ b) / tau[c]
+    return d - float(p1 @ p1 - p0 @ p0) - (k1 - k0) * math.log(n_eff)
+
+
 def channel_tau(exp: Experiment, r: np.ndarray) -> dict:
     n = len(exp.recording.time_s)
     return {c: autocorrelation_time(r[i * n:(i + 1) * n]) for i, c in enumerate(exp.channels)}

@@ -23,7 +23,8 @@ The steps (docs/diagnosis.md, "The method"):
    residual's structure is known, minimises that same deflated chi-square plus the priors.
 6. **Verdict.** ``none`` if no effect gains ``evidence_needed`` (``EVIDENCE_MIN``, or what a difference
    of form alone bought per engagement on rigs of other form, times the recording's engagements, if
-   more); a pair if it gains ``EVIDENCE_MIN`` over the
+   more), nor ``steady_evidence_needed`` with its chi-square counted outside the engagement
+   segments (what form bought there, per second of them); a pair if it gains ``EVIDENCE_MIN`` over the
    best single; ``unexplained`` if the best model still leaves structured residual; and a warning
    when the runner-up is within ``TIE_MARGIN``.
 """
@@ -65,6 +66,7 @@ from twin.diagnosis.rules import (
     UNEXPLAINED_MIN_S,
     UNEXPLAINED_SIGMA,
     evidence_needed,
+    steady_evidence_needed,
 )
 from twin.diagnosis.search import Diagnosis
 from twin.diagnosis.stats import (
@@ -73,7 +75,9 @@ from twin.diagnosis.stats import (
     engagement_windows,
     locate,
     residuals,
+    segment_masks,
     significance_threshold,
+    steady_gain,
     whitened,
 )
 from twin.effects import EFFECTS
@@ -91,7 +95,7 @@ def _describe_residual(windows: list[dict]) -> str:
     return "; ".join(parts)
 
 
-def _candidate(fit: Fit, base_score: float) -> Candidate:
+def _candidate(fit: Fit, base_score: float, steady_score: float | None = None) -> Candidate:
     """A fitted model as a result record: each effect's parameters with unit and uncertainty."""
     effects = []
     for i, e in enumerate(fit.effects):
@@ -101,7 +105,7 @@ def _candidate(fit: Fit, base_score: float) -> Candidate:
                        for k, v in e.values.items())
         effects.append(FittedEffect(id=e.id, options=dict(e.options), params=params))
     return Candidate(label=fit.label, effects=tuple(effects), score=base_score - fit.stats.bic_eff,
-                     bic_eff=fit.stats.bic_eff, chi2=fit.stats.chi2, n_params=fit.stats.k)
+                     bic_eff=fit.stats.bic_eff, chi2=fit.stats.chi2, n_params=fit.stats.k, steady_score=steady_score)
 
 
 
@@ -209,14 +213,26 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
             f.stats = dg._stats(f)
         by_score = sorted(fits, key=lambda f: f.stats.bic_eff)
         base_score = cal.stats.bic_eff
-        best_single = min(singles, key=lambda f: f.stats.bic_eff) if singles else None
+        # the evidence outside every engagement segment (where no allowance inflates the noise):
+        # what a model gains in the steady stretches, where a different engagement leaves nothing
+        outside = ~np.any(segment_masks(exp.recording.time_s, segments), axis=0) if segments else \
+            np.ones(len(exp.recording.time_s), dtype=bool)
+        steady_s = float(outside.sum()) / exp.recording.meta.sample_rate_hz
+        base = (cal.residual, np.concatenate([cal.prior, cal.sensor_prior]), cal.stats.k)
+        steady = {id(f): steady_gain(exp, base, (f.residual, np.concatenate([f.prior, f.sensor_prior]), f.stats.k),
+                                     dg.tau, cal.stats.n_eff, outside) for f in fits}
+        needed = evidence_needed(len(exp.spec.shifts))
+        steady_needed = steady_evidence_needed(steady_s)
+        # a single is named if it gains what form buys at the engagements, or what form buys in the
+        # steady stretches there; the best of those by its whole evidence
+        named_ok = [f for f in singles if base_score - f.stats.bic_eff >= needed or steady[id(f)] >= steady_needed]
+        best_single = min(named_ok, key=lambda f: f.stats.bic_eff) if named_ok else None
         pairs = [f for f in fits if len(f.effects) == 2]
         best_pair = min(pairs, key=lambda f: f.stats.bic_eff) if pairs else None
 
         chosen = cal
         evidence_min = EVIDENCE_MIN
-        needed = evidence_needed(len(exp.spec.shifts))
-        if best_single is not None and base_score - best_single.stats.bic_eff >= needed:
+        if best_single is not None:
             chosen = best_single
             single_gain = base_score - best_single.stats.bic_eff
             if best_pair is not None and best_single.stats.bic_eff - best_pair.stats.bic_eff >= max(
@@ -269,7 +285,7 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         def rms(r):
             return {c: float(np.sqrt(np.mean((r[i * n:(i + 1) * n] * dg.sigma_t[c]) ** 2))) for i, c in enumerate(exp.channels)}
 
-        candidates = {id(f): _candidate(f, base_score) for f in by_score}
+        candidates = {id(f): _candidate(f, base_score, steady[id(f)]) for f in by_score}
         if verdict == "unexplained":
             kind = VerdictKind.UNEXPLAINED
         elif chosen is cal:
@@ -298,7 +314,8 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         parts.update(residual_level={"reduced_chi2": reduced_chi2,
                                      "whitened_peak_sigma": float(smoothed.max()) if smoothed.size else 0.0,
                                      "significance_sigma": level, "engagements_s": [list(e) for e in engagements],
-                                     "evidence_needed": needed,
+                                     "evidence_needed": needed, "steady_evidence_needed": steady_needed,
+                                     "steady_s": steady_s,
                                      "engagement_segments_s": [[list(e) for e in seg] for seg in segments],
                                      "event_allowance_sigma": {c: list(a) if not isinstance(a, (int, float)) else [a]
                                                                for c, a in allowance.items()}},
