@@ -223,8 +223,8 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
                                      dg.tau, cal.stats.n_eff, outside) for f in fits}
         needed = evidence_needed(len(exp.spec.shifts))
         steady_needed = steady_evidence_needed(steady_s)
-        # a single is named if it gains what form buys at the engagements, or what form buys in the
-        # steady stretches there; the best of those by its whole evidence
+        # a single is named if it gains more than form buys at the engagements, or more than form
+        # buys in the steady stretches counted there alone; the best of those by its whole evidence
         named_ok = [f for f in singles if base_score - f.stats.bic_eff >= needed or steady[id(f)] >= steady_needed]
         best_single = min(named_ok, key=lambda f: f.stats.bic_eff) if named_ok else None
         pairs = [f for f in fits if len(f.effects) == 2]
