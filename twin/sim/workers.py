@@ -17,6 +17,7 @@ from twin.progress import Task
 
 def _init(initializer, initargs) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})   # blocked by the parent while it forked
     if initializer is not None:
         initializer(*initargs)
 
@@ -29,17 +30,19 @@ def worker_pool(jobs: int, initializer: Callable | None = None, initargs: tuple 
 
 
 def _launch(pool: ProcessPoolExecutor) -> None:
-    """Start the workers with Ctrl-C ignored from their first instruction: a worker forked while
+    """Start the workers with Ctrl-C held off from their first instruction: a worker forked while
     the parent takes SIGINT would be interrupted if Ctrl-C came before its initializer ran, and
-    print a traceback of its own. The parent ignores SIGINT only while it forks them (the first
-    submit forks every worker of a fork-context pool), then takes it again."""
+    print a traceback of its own. The parent blocks SIGINT only while it forks them (the first
+    submit forks every worker of a fork-context pool); a worker inherits the block and its
+    initializer ignores SIGINT before it unblocks it. A Ctrl-C that comes while the parent forks
+    stays pending, and the parent takes it as soon as it unblocks (ignoring it instead would lose it)."""
     if threading.current_thread() is not threading.main_thread():
         return   # only the main thread may set a handler; a pool made elsewhere starts as it would
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         pool.submit(int)   # a no-op task: it starts the workers
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_DFL if old is None else old)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def stop(pool: ProcessPoolExecutor) -> None:
