@@ -56,6 +56,11 @@ def test_a_ctrl_c_while_the_workers_are_forked_is_taken_not_lost():
         def submit(self, fn):
             os.kill(os.getpid(), signal.SIGINT)   # the terminal's Ctrl-C, mid-fork
 
-    with pytest.raises(KeyboardInterrupt):
-        _launch(Forking())
+    # as from a terminal: a test run started in the background (nohup, &) has SIGINT ignored
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            _launch(Forking())
+    finally:
+        signal.signal(signal.SIGINT, before)
     assert not signal.pthread_sigmask(signal.SIG_BLOCK, set()) & {signal.SIGINT}
