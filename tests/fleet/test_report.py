@@ -90,6 +90,7 @@ def _log_diagnosis(drag: float | None, gain: float) -> dict:
             "verdict_candidate": "clutch_drag", "verdict_replicated": True, "verdict_not_replicated": None,
             "candidates": [{"key": "clutch_drag", "bic_gain": 30.0,
                             "params": {"drag_Nms_per_rad": {"value": drag, "std": 0.002}}}],
+            "unidentified": ["load_viscous", "backlash[input]"],
             "simulations": 900, "segments": segs, "heldout": held, "calibration": cal}
 
 
@@ -114,6 +115,8 @@ def test_fleet_report_counts_recordings_and_logs_alike():
         ("fitted", 0.5, 0.6)
     assert (plain["heldout_model"], plain["heldout_reduction"], plain["score"]) == ("calibrated", 0.25, None)
     assert (named["segments"], named["shifts"], named["score"], named["replicated"]) == (4, 3, 30.0, True)
+    # a variant whose fit runs to an end of its range is listed, never named (an older JSON has no key)
+    assert (named["unidentified"], plain["unidentified"]) == ("load_viscous; backlash[input]", None)
     assert named["clutch_drag.drag_Nms_per_rad"] == 0.03 and named["clutch_drag.drag_Nms_per_rad.std"] == 0.002
     assert named["log_calibration.gain"] == 0.95 and "log_calibration.age:input_speed" not in named
 

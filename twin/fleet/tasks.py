@@ -132,7 +132,8 @@ def log_heldout(d: Mapping) -> tuple[str, float | None, dict]:
 
 def log_row(d: Mapping) -> dict:
     """The fleet table's columns of one ``log_diagnosis.json``: the verdict, its evidence (BIC gain
-    over the calibrated twin) and whether the held-out shifts replicate it, the segments and shifts,
+    over the calibrated twin) and whether the held-out shifts replicate it, the variants never named
+    because their fit lies at an end of its range (``unidentified``), the segments and shifts,
     the held-out reduction (``heldout_reduction``, per signal ``heldout_reduction.<signal>``), the
     named effects' parameters (``<effect>.<param>``, ``.std``) and the calibration as fitted
     (``log_calibration.<name>``, ``.std``)."""
@@ -144,6 +145,7 @@ def log_row(d: Mapping) -> dict:
                            "simulations": d["simulations"], "segments": len(d["segments"]),
                            "shifts": sum(1 for s in d["segments"] if s["kind"] == "shift"),
                            "replicated": d["verdict_replicated"], "not_replicated": d["verdict_not_replicated"],
+                           "unidentified": "; ".join(d.get("unidentified", [])) or None,
                            "heldout_model": model, "heldout_reduction": mean}
     row.update({f"heldout_reduction.{q}": r for q, r in sorted(per.items())})
     for label, params in log_effects(d):
