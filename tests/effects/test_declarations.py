@@ -130,3 +130,13 @@ def test_effects_import_only_model_errors_units(path):
     allowed = ("twin.effects", "twin.model", "twin.errors", "twin.units")
     for module in _twin_imports(path):
         assert any(module == a or module.startswith(a + ".") for a in allowed), (path.name, module)
+
+
+def test_compliance_grid_screens_every_mode_near_its_own_frequency():
+    """A torsional mode's frequency goes as sqrt(stiffness). With screened stiffnesses a step s
+    apart, a mode at their geometric midpoint is s**(1/4) off either in frequency. At s = 5 that
+    was 1.50, and a mode at 50 N m/rad (bank case_017) screened below unrelated effects; the grid
+    keeps it within 1.25 (the declaration's comment and docs/diagnosis.md give the measurement)."""
+    grid = sorted(EFFECTS["shaft_compliance"].param("stiffness_Nm_per_rad").grid)
+    assert grid[0] <= 20.0 and grid[-1] >= 500.0   # the bank's and a drive shaft's range
+    assert max((b / a) ** 0.25 for a, b in zip(grid, grid[1:])) <= 1.25

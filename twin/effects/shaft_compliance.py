@@ -32,8 +32,11 @@ EFFECT = Effect(
     description="torsional stiffness and damping between a motor's rotor (with its own share of "
                 "the inertia, the encoder and the torque on it) and the input or the output member",
     built_as="rotor body + hinge, tendon stiffness/damping",
+    # the screening grid steps by sqrt(5) in stiffness, so that any mode from 20 to 500 N m/rad lies
+    # within 5**(1/8) = 1.22 in frequency of a screened one (at steps of 5 a mode at 50 N m/rad was
+    # 1.5 off either neighbour and screened below unrelated effects; docs/diagnosis.md)
     params=(EffectParam("stiffness_Nm_per_rad", "N m/rad", 50.0, 0.5, 500.0, "shaft torsional stiffness", log=True,
-                        grid=(500.0, 100.0, 20.0)),
+                        grid=(500.0, 224.0, 100.0, 44.7, 20.0)),
             EffectParam("damping_ratio", "1", 0.05, 0.005, 1.0, "shaft damping as a fraction of critical", log=True,
                         grid=(0.05, 0.3)),
             EffectParam("rotor_fraction", "1", 0.5, 0.1, 0.9, "share of the member's inertia on the rotor",
