@@ -129,6 +129,13 @@ def _depends(eid: str) -> str:
     return EFFECTS[eid].separated_by if eid in EFFECTS else "?"
 
 
+def pair_partner(ranked: list[tuple], taken: set[str]) -> tuple | None:
+    """The best screened variant (``ranked``: (chi2, id, options, values), best first) of an effect
+    none of whose variants is in ``taken``, or None: a pair's partner where the refitted singles are
+    all variants of one effect."""
+    return next((s for s in ranked if s[1] not in taken), None)
+
+
 def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: int = 2,
              max_nfev: int = 4, drive: str = "controller",
              allowance: dict | None = None, fit_sensors: bool = False, refit_all: bool = False,
@@ -192,6 +199,16 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         stages.update(1, done="polish", simulations=dg.ev.count)
         # pairs only where the best single still leaves a located mismatch
         leftover = [w for w in locate(exp, polished.residual) if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S]
+        partners = []
+        if leftover and len({f.effects[0].id for f in singles}) < 2:
+            # the refitted singles are variants of one effect (two members of one inertia error), and
+            # a pair joins two effects: the best screened variant of another effect is refitted as the
+            # partner (for the pairs only: a single is named from the REFINE_TOP refits, as measured)
+            other = pair_partner(ranked, {f.effects[0].id for f in singles})
+            if other is not None:
+                partners = [dg.fit_candidate([(other[1], other[2])], [other[3]])]
+                fits += partners
+                singles_sorted = sorted(singles + partners, key=dg.cost)
         pair_fits = []
         for a in range(min(PAIR_TOP, len(singles_sorted)) if leftover else 0):
             for b in range(a + 1, min(PAIR_TOP, len(singles_sorted))):
