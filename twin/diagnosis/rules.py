@@ -6,19 +6,19 @@ LOCATE_WINDOW_S = 0.025      # residual smoothed over this window to locate mism
 LOCATE_SIGMA = 5.0           # ... and flagged where it exceeds this many sigma of smoothed noise
 MERGE_GAP_S = 0.05           # flagged stretches closer than this are one window
 EVIDENCE_MIN = 10.0          # BIC units: "very strong" evidence (Kass & Raftery) to add physics ...
-MODEL_FORM_EVIDENCE = 51.3   # ... or more: per engagement of the recording, the most evidence any
+MODEL_FORM_EVIDENCE = 52.9   # ... or more: per engagement of the recording, the most evidence any
                              # effect of the library gained on a no-effect recording of a rig that
                              # differs from the twin in form (what a difference of form alone buys,
-                             # at the engagements): `python -m twin.diagnosis.allowance
-                             # --diagnoses-only --seeds 10` (train stepped,daq; bench_base, seeds
-                             # 7000-7009, the allowance below in place): 102.6 BIC units, clutch_lag
-                             # on stepped_2, over its 2 engagements; docs/diagnosis.md has the 20
-                             # recordings' numbers (30 more, stepped 7010-7039: at most 92.2)
+                             # at the engagements), over 70 training recordings of bench_base (the
+                             # allowance below in place; `python -m twin.diagnosis.allowance
+                             # --diagnoses-only`): stepped and daq 7000-7009, stepped 7010-7039 and
+                             # 9000-9019; 105.8 BIC units, clutch_lag on stepped seed 9004, over its
+                             # 2 engagements (docs/diagnosis.md, "The evidence an effect needs")
 MODEL_FORM_STEADY_EVIDENCE_PER_S = 3.9   # ... or, with the chi-square counted outside the engagement
                              # segments alone, this per second of the recording outside them (and
-                             # EVIDENCE_MIN at least): the most any candidate gained there on 50
-                             # no-effect training recordings (stepped 7000-7039, daq 7000-7009), 17.75
-                             # (clutch_lag on stepped seed 7036) over 4.554 s; docs/diagnosis.md
+                             # EVIDENCE_MIN at least): the most any single gained there on the same 70
+                             # (on the first 50, stepped 7000-7039 and daq 7000-7009; the last 20 at
+                             # most 16.6), 17.75 (clutch_lag on stepped seed 7036) over 4.554 s
 PAIR_RELATIVE = 0.10         # a second effect must add this share of the first one's evidence too
 TIE_MARGIN = 2.0             # BIC units: candidates closer than this cannot be told apart
 UNEXPLAINED_SIGMA = 8.0      # a window of the best model's residual above this ...
