@@ -13,12 +13,14 @@ MODEL_FORM_EVIDENCE = 52.9   # ... or more: per engagement of the recording, the
                              # allowance below in place; `python -m twin.diagnosis.allowance
                              # --diagnoses-only`): stepped and daq 7000-7009, stepped 7010-7039 and
                              # 9000-9019; 105.8 BIC units, clutch_lag on stepped seed 9004, over its
-                             # 2 engagements (docs/diagnosis.md, "The evidence an effect needs")
-MODEL_FORM_STEADY_EVIDENCE_PER_S = 3.9   # ... or, with the chi-square counted outside the engagement
+                             # 2 engagements (20 more, stepped 9020-9039: at most 98.9; docs/diagnosis.md,
+                             # "The evidence an effect needs")
+MODEL_FORM_STEADY_EVIDENCE_PER_S = 8.03  # ... or, with the chi-square counted outside the engagement
                              # segments alone, this per second of the recording outside them (and
-                             # EVIDENCE_MIN at least): the most any single gained there on the same 70
-                             # (on the first 50, stepped 7000-7039 and daq 7000-7009; the last 20 at
-                             # most 16.6), 17.75 (clutch_lag on stepped seed 7036) over 4.554 s
+                             # EVIDENCE_MIN at least): the most any candidate gained there on 90
+                             # no-effect recordings (the 70 above and stepped 9020-9039), 36.6
+                             # (inertia_error[ring1] on stepped seed 9031) over 4.554 s; the first 70
+                             # gave 17.75, which 3 of the last 20 exceeded (docs/diagnosis.md)
 PAIR_RELATIVE = 0.10         # a second effect must add this share of the first one's evidence too
 TIE_MARGIN = 2.0             # BIC units: candidates closer than this cannot be told apart
 UNEXPLAINED_SIGMA = 8.0      # a window of the best model's residual above this ...
