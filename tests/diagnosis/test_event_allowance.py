@@ -106,6 +106,12 @@ def test_the_evidence_form_buys_is_the_largest_per_engagement():
     assert model_form_evidence(rows, 2) == 20.5
     assert model_form_evidence([r for r in rows[1:3]], 2) == 0.0
     assert model_form_evidence(rows[3:], 2) is None
+    # rounded up, so that the recording that sets the threshold does not pass it (105.82 over two
+    # engagements is 52.91: 53.0, not 52.9)
+    assert model_form_evidence([{"group": "train", "candidates": {"a": 105.82}}], 2) == 53.0
+    # the shipped threshold covers the training recording that set it (clutch_lag, stepped seed 9004:
+    # 105.823 over bench_base's two engagements; twin.diagnosis.rules)
+    assert evidence_needed(2) >= 105.82328
     # the threshold grows with the engagements and never falls below "very strong"
     assert evidence_needed(0) == EVIDENCE_MIN
     assert evidence_needed(2) == 2 * MODEL_FORM_EVIDENCE > EVIDENCE_MIN

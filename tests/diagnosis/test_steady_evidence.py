@@ -54,5 +54,9 @@ def test_the_steady_evidence_form_buys_is_the_largest_per_steady_second():
             {"group": "held-out", "candidates_steady": {"a": 900.0}, "steady_s": 4.5}]
     assert model_form_steady_evidence(rows) == 2.0
     assert model_form_steady_evidence(rows[2:]) is None
+    # rounded up: the recording that sets it (36.59 over 4.554 s, 8.0349 per second) stays at or below
+    top = [{"group": "train", "candidates_steady": {"a": 36.590820840011425}, "steady_s": 4.554}]
+    assert model_form_steady_evidence(top) == 8.04
+    assert steady_evidence_needed(4.554) >= 36.590820840011425
     assert steady_evidence_needed(0.0) == EVIDENCE_MIN
     assert steady_evidence_needed(1e3) == pytest.approx(1e3 * MODEL_FORM_STEADY_EVIDENCE_PER_S)

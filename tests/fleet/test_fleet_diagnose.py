@@ -37,7 +37,7 @@ t_s = 0.4
 to = "gear2"
 """
 # N m s/rad: the concealed clutch drag of unit B, the bank's high level: on one engagement the
-# bank's mid level (0.02) gains less than what a difference of form alone buys (52.9 BIC units,
+# bank's mid level (0.02) gains less than what a difference of form alone buys (53.0 BIC units,
 # twin.diagnosis.rules.MODEL_FORM_EVIDENCE), so it is not named
 DRAG = 0.1
 

@@ -82,18 +82,25 @@ def excess_variance(scenario, recording_path, *, jobs: int = 2) -> dict[str, lis
 
 def model_form_evidence(rows: list[dict], engagements: int) -> float | None:
     """The most evidence any effect gained over the calibrated twin on a training recording with
-    no effect (its candidates' scores), per engagement, to 0.1 BIC units; None with no rows."""
+    no effect (its candidates' scores), per engagement, rounded up to 0.1 BIC units (so that the
+    recording that sets it does not exceed it); None with no rows."""
     gains = [max(r["candidates"].values(), default=0.0) for r in rows if r["group"] == "train"]
-    return round(max(gains) / max(engagements, 1), 1) if gains else None
+    return _round_up(max(gains) / max(engagements, 1), 1) if gains else None
+
+
+def _round_up(x: float, digits: int) -> float:
+    """``x`` rounded up to ``digits`` decimals (a value already on the grid, to 1e-9, stays)."""
+    scale = 10.0 ** digits
+    return math.ceil(x * scale - 1e-9) / scale
 
 
 def model_form_steady_evidence(rows: list[dict]) -> float | None:
     """The most evidence any effect gained over the calibrated twin outside the engagement segments
     (its candidates' steady scores) on a training recording with no effect, per second of the
-    recording outside them, to 0.01 BIC units; None with no rows."""
+    recording outside them, rounded up to 0.01 BIC units; None with no rows."""
     gains = [max(r["candidates_steady"].values(), default=0.0) / r["steady_s"] for r in rows
              if r["group"] == "train" and r.get("steady_s")]
-    return round(max(gains), 2) if gains else None
+    return _round_up(max(gains), 2) if gains else None
 
 
 def model_form_evidence_by_effect(rows: list[dict], engagements: int) -> dict[str, float]:

@@ -6,20 +6,20 @@ LOCATE_WINDOW_S = 0.025      # residual smoothed over this window to locate mism
 LOCATE_SIGMA = 5.0           # ... and flagged where it exceeds this many sigma of smoothed noise
 MERGE_GAP_S = 0.05           # flagged stretches closer than this are one window
 EVIDENCE_MIN = 10.0          # BIC units: "very strong" evidence (Kass & Raftery) to add physics ...
-MODEL_FORM_EVIDENCE = 52.9   # ... or more: per engagement of the recording, the most evidence any
+MODEL_FORM_EVIDENCE = 53.0   # ... or more: per engagement of the recording, the most evidence any
                              # effect of the library gained on a no-effect recording of a rig that
                              # differs from the twin in form (what a difference of form alone buys,
                              # at the engagements), over 70 training recordings of bench_base (the
                              # allowance below in place; `python -m twin.diagnosis.allowance
                              # --diagnoses-only`): stepped and daq 7000-7009, stepped 7010-7039 and
-                             # 9000-9019; 105.8 BIC units, clutch_lag on stepped seed 9004, over its
-                             # 2 engagements (20 more, stepped 9020-9039: at most 98.9; docs/diagnosis.md,
-                             # "The evidence an effect needs")
-MODEL_FORM_STEADY_EVIDENCE_PER_S = 8.03  # ... or, with the chi-square counted outside the engagement
+                             # 9000-9019; 105.82 BIC units, clutch_lag on stepped seed 9004, over its
+                             # 2 engagements, rounded up (20 more, stepped 9020-9039: at most 98.9;
+                             # docs/diagnosis.md, "The evidence an effect needs")
+MODEL_FORM_STEADY_EVIDENCE_PER_S = 8.04  # ... or, with the chi-square counted outside the engagement
                              # segments alone, this per second of the recording outside them (and
                              # EVIDENCE_MIN at least): the most any candidate gained there on 90
-                             # no-effect recordings (the 70 above and stepped 9020-9039), 36.6
-                             # (inertia_error[ring1] on stepped seed 9031) over 4.554 s; the first 70
+                             # no-effect recordings (the 70 above and stepped 9020-9039), 36.59
+                             # (inertia_error[ring1] on stepped seed 9031) over 4.554 s, rounded up; the first 70
                              # gave 17.75, which 3 of the last 20 exceeded (docs/diagnosis.md)
 PAIR_RELATIVE = 0.10         # a second effect must add this share of the first one's evidence too
 TIE_MARGIN = 2.0             # BIC units: candidates closer than this cannot be told apart
