@@ -16,7 +16,8 @@ The steps (docs/diagnosis.md, "The method"):
    This is also the calibration-only baseline of the benchmark.
 5. **Name.** Screen every effect variant of the library on a grid of its parameters with the
    calibration held, refit the best few jointly with the calibration parameters, then pairs of
-   them. Models are compared by a BIC on the *effective* number of samples: residuals are
+   them (with the best screened variant of another effect as their partner where the refits are
+   all variants of one effect, :func:`pair_partner`). Models are compared by a BIC on the *effective* number of samples: residuals are
    autocorrelated, so both the chi-square and the sample count are divided by the residual's
    integrated autocorrelation time, by batch means (a white-noise BIC over 1 kHz samples
    overstates the evidence by that factor). Every fit, the calibration's included once the
