@@ -32,6 +32,8 @@ def test_plan_refuses_a_value_out_of_bounds():
     (["--effect", "shaft_compliance", "--vary", "stiffness_Nm_per_rad=x"], "--vary"),
     (["--effect", "shaft_compliance", "--vary", "stiffness_Nm_per_rad=50", "--rigs", "foo"], "variant"),
     (["--effect", "shaft_compliance", "--vary", "stiffness_Nm_per_rad=50", "--set", "damping"], "--set"),
+    (["--effect", "shaft_compliance", "--vary", "stiffness_Nm_per_rad=1_0"], "--vary"),   # float() takes it as 10
+    (["--effect", "shaft_compliance", "--vary", "stiffness_Nm_per_rad=50", "--jobs", "0"], "--jobs"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, field, capsys, tmp_path):
     out = tmp_path / "check.json"
@@ -39,3 +41,12 @@ def test_bad_input_is_one_line_and_exit_2(argv, field, capsys, tmp_path):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and field in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_an_existing_out_file_is_refused_before_any_recording(capsys, tmp_path):
+    out = tmp_path / "check.json"
+    out.write_text("{}\n")
+    argv = ["--effect", "shaft_compliance", "--vary", "stiffness_Nm_per_rad=50", "--out", str(out)]
+    assert fresh_check.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--force" in err and out.read_text() == "{}\n"

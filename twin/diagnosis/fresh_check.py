@@ -23,8 +23,8 @@ from pathlib import Path
 from twin.diagnosis.verdict import diagnose
 from twin.effects import EFFECTS, EffectInstance, check_instance, variants
 from twin.errors import TwinInputError, TwinRunError
-from twin.io.outputs import write_text
-from twin.io.recording import write_recording
+from twin.io.outputs import check_output_file, write_text
+from twin.io.recording import parse_number, write_recording
 from twin.io.scenario import load_scenario
 from twin.rig import zoo
 
@@ -96,7 +96,7 @@ def _pair(text: str, field: str) -> tuple[str, str]:
 
 def _number(text: str, field: str) -> float:
     try:
-        return float(text)
+        return parse_number(text)   # as a recording's numbers: not '1_0', not '1,5'
     except ValueError:
         raise TwinInputError(field, text, "expected a number") from None
 
@@ -112,7 +112,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rigs", default="daq,stepped", help="the zoo's rigs, comma-separated")
     ap.add_argument("--first-seed", type=int, default=FIRST_SEED, help="the first recording's seed")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes per diagnosis")
-    ap.add_argument("--out", help="also write the rows as JSON here")
+    ap.add_argument("--out", help="also write the rows as JSON here (a new file)")
+    ap.add_argument("--force", action="store_true", help="replace an existing --out file whole")
     args = ap.parse_args(argv)
     prog = "python -m twin.diagnosis.fresh_check"
     try:   # every input checked before any work
@@ -121,6 +122,10 @@ def main(argv=None) -> int:
         fixed = {n: _number(v, "--set") for n, v in (_pair(s, "--set") for s in args.set)}
         rigs = [r for r in args.rigs.split(",") if r]
         plan(load_scenario(args.scenario), args.effect, vary, fixed, rigs)
+        if args.jobs < 1:
+            raise TwinInputError("--jobs", str(args.jobs), "expected a whole number of processes, 1 or more")
+        if args.out:
+            check_output_file(args.out, force=args.force)
     except TwinInputError as e:
         print(f"{prog}: error: {e}", file=sys.stderr)
         return 2

@@ -200,16 +200,16 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
         stages.update(1, done="polish", simulations=dg.ev.count)
         # pairs only where the best single still leaves a located mismatch
         leftover = [w for w in locate(exp, polished.residual) if w["t_end_s"] - w["t_start_s"] >= UNEXPLAINED_MIN_S]
-        partners = []
-        if leftover and len({f.effects[0].id for f in singles}) < 2:
+        refitted_ids = {f.effects[0].id for f in singles}
+        if leftover and len(refitted_ids) < 2:
             # the refitted singles are variants of one effect (two members of one inertia error), and
             # a pair joins two effects: the best screened variant of another effect is refitted as the
             # partner (for the pairs only: a single is named from the REFINE_TOP refits, as measured)
-            other = pair_partner(ranked, {f.effects[0].id for f in singles})
+            other = pair_partner(ranked, refitted_ids)
             if other is not None:
-                partners = [dg.fit_candidate([(other[1], other[2])], [other[3]])]
-                fits += partners
-                singles_sorted = sorted(singles + partners, key=dg.cost)
+                partner = dg.fit_candidate([(other[1], other[2])], [other[3]])
+                fits.append(partner)
+                singles_sorted = sorted(singles + [partner], key=dg.cost)
         pair_fits = []
         for a in range(min(PAIR_TOP, len(singles_sorted)) if leftover else 0):
             for b in range(a + 1, min(PAIR_TOP, len(singles_sorted))):
