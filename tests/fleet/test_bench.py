@@ -23,17 +23,29 @@ def test_extrapolation_is_worker_bound_until_the_scheduler_saturates():
 
 @pytest.mark.slow
 def test_a_short_bench_has_consistent_figures(capsys):
-    r = fleet_bench("bench_base", tasks=2)
+    r = fleet_bench("bench_base", tasks=2, rounds=2)
     assert [run["workers"] for run in r["runs"]] == [1, 2] and all(run["errors"] == 0 for run in r["runs"])
-    for run in r["runs"]:
+    rounds = r["per_round"]
+    assert r["rounds"] == 2 and [x["order"] for x in rounds] == [[1, 2], [2, 1]]   # the order alternates
+    for x in rounds:
+        one, two = x["runs"]
+        assert x["speedup_2_vs_1"] == pytest.approx(one["wall_s"] / two["wall_s"], rel=1e-12)
+        assert x["overhead_per_task_vs_direct_s"] == pytest.approx(one["wall_s"] / 2 - x["direct_task_s"], rel=1e-12)
+        assert x["plain_speedup_2_vs_1"] == pytest.approx(x["plain_processes"][0]["wall_s"] /
+                                                          x["plain_processes"][1]["wall_s"], rel=1e-12)
+    # every figure is the median over the rounds (of two: their mean)
+    for j, run in enumerate(r["runs"]):
+        assert run["wall_s"] == pytest.approx((rounds[0]["runs"][j]["wall_s"] + rounds[1]["runs"][j]["wall_s"]) / 2)
         assert run["throughput_per_s"] == pytest.approx(2 / run["wall_s"], rel=1e-12)
-    assert r["speedup_2_vs_1"] == pytest.approx(r["runs"][1]["throughput_per_s"] / r["runs"][0]["throughput_per_s"])
-    assert r["overhead_per_task_vs_direct_s"] == pytest.approx(r["runs"][0]["wall_s"] / 2 - r["task_s"])
+    ups = [x["speedup_2_vs_1"] for x in rounds]
+    assert r["speedup_2_vs_1"] == pytest.approx(sum(ups) / 2) and r["speedup_2_vs_1_range"] == [min(ups), max(ups)]
+    assert r["task_s"] == pytest.approx((rounds[0]["direct_task_s"] + rounds[1]["direct_task_s"]) / 2)
     assert r["bytes_in_per_task"] > 0 and r["bytes_out_per_task"] > r["bytes_in_per_task"] / 10
     plain = r["plain_processes"]   # the same batch in 1 and 2 plain processes, without Dask
     assert [p["processes"] for p in plain] == [1, 2] and all(p["task_s"] > 0 for p in plain)
-    assert r["plain_speedup_2_vs_1"] == pytest.approx(plain[0]["wall_s"] / plain[1]["wall_s"], rel=1e-12)
-    assert "without Dask" in bench_table(r)
-    assert "speed-up 2 vs 1 worker" in bench_table(r) and len(r["extrapolation"]) == 3
+    table = bench_table(r)
+    assert "without Dask" in table and "the median of 2 round(s)" in table and len(r["extrapolation"]) == 3
     assert main(["fleet", "bench", "bench_base", "--tasks", "1"]) == 2   # at least 2 tasks
     assert "--tasks" in capsys.readouterr().err
+    assert main(["fleet", "bench", "bench_base", "--rounds", "0"]) == 2
+    assert "--rounds" in capsys.readouterr().err

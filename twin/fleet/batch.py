@@ -107,9 +107,10 @@ def dask_client(scheduler: str | None = None, workers: int = 2, *, say: Callable
 
 
 def run_batch(tasks: Sequence[Task], store: TaskStore | None, client, *, name: str = "batch", unit: str = "task",
-              progress=None) -> Outcome:
+              progress=None, workers: Sequence[str] | None = None) -> Outcome:
     """Every task's record, in the tasks' order: from ``store`` where it holds the task's key,
-    else computed on ``client``'s workers and stored as it arrives (the reusable ones)."""
+    else computed on ``client``'s workers (only on ``workers``, addresses, where given) and stored
+    as it arrives (the reusable ones)."""
     from distributed import as_completed
 
     t0 = time.perf_counter()
@@ -128,8 +129,9 @@ def run_batch(tasks: Sequence[Task], store: TaskStore | None, client, *, name: s
     errors = sum(r["row"].get("status") != "ok" for r in records.values())
     bar = progress_of(progress).task(name, total=len(todo), unit=unit)
     try:
+        where = {} if workers is None else {"workers": list(workers), "allow_other_workers": False}
         futures = {client.submit(t.fn, *t.args, key=f"{name}-{k[:16]}-{time.monotonic_ns()}", pure=False,
-                                 retries=RETRIES): k for k, t in todo.items()}
+                                 retries=RETRIES, **where): k for k, t in todo.items()}
         for fut in as_completed(list(futures)):
             k = futures[fut]
             try:

@@ -2,20 +2,27 @@
 
 The tasks are ``tasks`` runs of the scenario (by default the AMT truck's four up-shifts, about
 1.5 s a run; the capacity of the layout's first clutch stepped over +-``BENCH_SPREAD`` of its
-nominal, so that no two are alike), the function a sweep runs (:func:`twin.fleet.tasks.sweep_task`):
+nominal, so that no two are alike), the function a sweep runs (:func:`twin.fleet.tasks.sweep_task`).
+One LocalCluster of 2 process workers (one thread each) is started, and one warm-up task run on
+each worker. Then, ``rounds`` times:
 
-1. **direct**: each task called in this process, one after the other, after one call to warm up
-   (imports, first compile); its mean is the task time T;
-2. **1 and 2 workers**: a new LocalCluster of that many process workers (one thread each), one
-   warm-up task per worker, then the whole batch through :func:`twin.fleet.batch.run_batch`, the
-   path the commands take (no store). Throughput = tasks / wall time; the speed-up is the ratio of
-   the two; the overhead per task is the 1-worker wall time per task less T (against a direct
-   call) and less the task's own time measured on the worker (Dask's share);
+1. **direct**: each task called in this process, one after the other (after one call to warm up,
+   before the first round); its mean is the round's task time T;
+2. **1 and 2 workers**: the whole batch through :func:`twin.fleet.batch.run_batch`, the path the
+   commands take (no store), restricted to one of the cluster's workers, then on both.
+   Throughput = tasks / wall time; the speed-up is the ratio of the two; the overhead per task is
+   the 1-worker wall time per task less T (against a direct call) and less the task's own time
+   measured on the worker (Dask's share);
 3. **the same without Dask**: the batch in 1, then 2 plain worker processes (a process pool, one
    warm-up task each, the tasks handed out one at a time as they finish): their speed-up is what
    the machine itself gives two processes, the reference for Dask's, and their task times say how
-   much a task slows when both cores compute;
-4. **data moved per task**: the pickled task (function reference and arguments) and its record.
+   much a task slows when both cores compute.
+
+The order of 1 and 2 workers (and processes) alternates from round to round. A figure is the
+median over the rounds, each round's kept beside it (``per_round``): a shared machine's speed
+drifts by tens of per cent from one minute to the next, and a speed-up measured once, as two
+batches one after the other, carries that drift. **Data moved per task**: the pickled task
+(function reference and arguments) and its record.
 
 From these, an extrapolation to 10, 100 and 1000 workers under stated assumptions
 (:func:`extrapolate`). The machine's load average is recorded beside the numbers: a loaded
@@ -39,6 +46,7 @@ from twin.progress import progress_of
 BENCH_SCENARIO = "amt_truck_upshifts"
 BENCH_SPREAD = 0.1
 WORKER_COUNTS = (1, 2)
+ROUNDS = 3                    # each measurement repeated, the order of 1 and 2 workers alternating
 SCHEDULER_S_PER_TASK = 1e-3   # "Each task suffers about 1ms of overhead" (distributed.dask.org, Motivation)
 NETWORK_B_PER_S = 125e6       # assumed: 1 Gbit/s between the scheduler, the client and each worker
 EXTRAPOLATE_TO = (10, 100, 1000)
@@ -92,60 +100,107 @@ def plain_processes(batch: list, processes: int = 2) -> dict:
     return {"processes": processes, "wall_s": wall, "task_s": statistics.fmean(times)}
 
 
-def fleet_bench(scenario: str = BENCH_SCENARIO, *, tasks: int = 8, worker_counts=WORKER_COUNTS, progress=None,
+def _direct(batch: list) -> list[float]:
+    """Each task called in this process, one after the other: its wall time."""
+    times = []
+    for t in batch:
+        t0 = time.perf_counter()
+        rec = t.fn(*t.args)
+        times.append(time.perf_counter() - t0)
+        if rec["row"]["status"] != "ok":
+            raise RuntimeError(f"bench task {t.label} failed: {rec['row']['error']}")
+    return times
+
+
+def _dask_round(batch: list, client, addresses: list[str], order) -> dict:
+    """The batch on the first w workers of the cluster, for each w in ``order``."""
+    out = {}
+    for w in order:
+        res = run_batch(batch, None, client, name=f"bench{w}", unit="run",
+                        workers=addresses[:w] if w < len(addresses) else None)
+        out[w] = {"workers": w, "wall_s": res.wall_s, "throughput_per_s": len(batch) / res.wall_s,
+                  "task_on_worker_s": statistics.fmean(r["row"]["wall_time_s"] for r in res.records),
+                  "errors": sum(r["row"]["status"] != "ok" for r in res.records)}
+    return out
+
+
+def fleet_bench(scenario: str = BENCH_SCENARIO, *, tasks: int = 8, rounds: int = ROUNDS, progress=None,
                 say: Callable[[str], None] | None = None) -> dict:
     """Measure (see the module); returns the figures as a dict (``bench_table`` prints it)."""
     plan = plan_sweep(scenario, [bench_vary(scenario, tasks)])
     batch = sweep_tasks(plan)
     load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    stages = progress_of(progress).task("fleet bench", total=2 + len(worker_counts), unit="stage")
-    sweep_task(*batch[0].args)   # warm-up: imports and the first compile
-    direct, records = [], []
-    for t in batch:
-        t0 = time.perf_counter()
-        rec = t.fn(*t.args)
-        direct.append(time.perf_counter() - t0)
-        records.append(rec)
-        if rec["row"]["status"] != "ok":
-            raise RuntimeError(f"bench task {t.label} failed: {rec['row']['error']}")
-    stages.update(1, done="direct")
-    task_s = statistics.fmean(direct)
-    plain = [plain_processes(batch, n) for n in worker_counts]
-    stages.update(1, done="plain processes")
+    stages = progress_of(progress).task("fleet bench", total=rounds, unit="round")
+    records = [sweep_task(*batch[0].args)]   # warm-up: imports and the first compile
     sizes_in = [len(pickle.dumps((t.fn, t.args))) for t in batch]
     sizes_out = [len(pickle.dumps(rec)) for rec in records]
-    runs = {}
-    for w in worker_counts:
-        with dask_client(None, w, say=say) as client:
-            t0 = time.perf_counter()
-            addresses = sorted(client.scheduler_info()["workers"])
-            warm = [client.submit(sweep_task, *batch[0].args, workers=[a], allow_other_workers=False, pure=False)
-                    for a in addresses]
-            client.gather(warm)
-            del warm
-            warm_s = time.perf_counter() - t0
-            out = run_batch(batch, None, client, name=f"bench{w}", unit="run")
-        on_worker = [r["row"]["wall_time_s"] for r in out.records]
-        runs[w] = {"workers": w, "wall_s": out.wall_s, "throughput_per_s": tasks / out.wall_s,
-                   "task_on_worker_s": statistics.fmean(on_worker), "warm_up_s": warm_s,
-                   "errors": sum(r["row"]["status"] != "ok" for r in out.records)}
-        stages.update(1, done=f"{w} worker(s)")
+    per_round = []
+    with dask_client(None, max(WORKER_COUNTS), say=say) as client:
+        t0 = time.perf_counter()
+        addresses = sorted(client.scheduler_info()["workers"])
+        warm = [client.submit(sweep_task, *batch[0].args, workers=[a], allow_other_workers=False, pure=False)
+                for a in addresses]
+        client.gather(warm)
+        del warm
+        warm_s = time.perf_counter() - t0
+        for k in range(rounds):
+            # the order alternates from round to round, so that a drift of the machine's speed
+            # during a round favours neither worker count
+            order = WORKER_COUNTS if k % 2 == 0 else tuple(reversed(WORKER_COUNTS))
+            direct = _direct(batch)
+            dask = _dask_round(batch, client, addresses, order)
+            plain = {n: plain_processes(batch, n) for n in order}
+            one, two = dask.get(1), dask.get(2)
+            task_s = statistics.fmean(direct)
+            per_round.append({
+                "order": list(order), "direct_task_s": task_s, "direct_min_s": min(direct), "direct_max_s": max(direct),
+                "runs": [dask[w] for w in WORKER_COUNTS], "plain_processes": [plain[n] for n in WORKER_COUNTS],
+                "speedup_2_vs_1": two["throughput_per_s"] / one["throughput_per_s"] if one and two else None,
+                "plain_speedup_2_vs_1": plain[1]["wall_s"] / plain[2]["wall_s"] if 1 in plain and 2 in plain else None,
+                "overhead_per_task_vs_direct_s": one["wall_s"] / tasks - task_s if one else None,
+                "overhead_per_task_dask_s": one["wall_s"] / tasks - one["task_on_worker_s"] if one else None,
+            })
+            stages.update(1, done=f"round {k + 1}")
     stages.close()
-    one = runs.get(1)
-    overhead_direct = one["wall_s"] / tasks - task_s if one else None
-    overhead_dask = one["wall_s"] / tasks - one["task_on_worker_s"] if one else None
+    return _summary(plan, tasks, per_round, warm_s, sizes_in, sizes_out, load_before)
+
+
+def _median(rows: list[dict], key: str):
+    xs = [r[key] for r in rows if r.get(key) is not None]
+    return statistics.median(xs) if xs else None
+
+
+def _summary(plan, tasks: int, per_round: list[dict], warm_s: float, sizes_in, sizes_out, load_before) -> dict:
+    """The rounds' figures, each the median over the rounds (every round kept beside them)."""
+    runs = []
+    for j, w in enumerate(WORKER_COUNTS):
+        wall = statistics.median(r["runs"][j]["wall_s"] for r in per_round)
+        runs.append({"workers": w, "wall_s": wall, "throughput_per_s": tasks / wall,
+                     "task_on_worker_s": statistics.median(r["runs"][j]["task_on_worker_s"] for r in per_round),
+                     "warm_up_s": warm_s, "errors": sum(r["runs"][j]["errors"] for r in per_round)})
+    plain = [{"processes": n, "wall_s": statistics.median(r["plain_processes"][j]["wall_s"] for r in per_round),
+              "task_s": statistics.median(r["plain_processes"][j]["task_s"] for r in per_round)}
+             for j, n in enumerate(WORKER_COUNTS)]
+    task_s = _median(per_round, "direct_task_s")
+    overhead_direct = _median(per_round, "overhead_per_task_vs_direct_s")
+    overhead_dask = _median(per_round, "overhead_per_task_dask_s")
+    one = runs[0] if WORKER_COUNTS[0] == 1 else None
     bytes_per_task = statistics.fmean(sizes_in) + statistics.fmean(sizes_out)
+    speedups = [r["speedup_2_vs_1"] for r in per_round if r["speedup_2_vs_1"] is not None]
     result = {
-        "scenario": str(plan.scenario.path), "vary": plan.varies[0].name, "tasks": tasks, "task_s": task_s, "task_s_min": min(direct),
-        "task_s_max": max(direct), "runs": [runs[w] for w in worker_counts],
-        "speedup_2_vs_1": runs[2]["throughput_per_s"] / runs[1]["throughput_per_s"] if 1 in runs and 2 in runs else None,
+        "scenario": str(plan.scenario.path), "vary": plan.varies[0].name, "tasks": tasks, "rounds": len(per_round),
+        "task_s": task_s, "task_s_min": min(r["direct_min_s"] for r in per_round),
+        "task_s_max": max(r["direct_max_s"] for r in per_round), "runs": runs,
+        "speedup_2_vs_1": _median(per_round, "speedup_2_vs_1"),
+        "speedup_2_vs_1_range": [min(speedups), max(speedups)] if speedups else None,
         "plain_processes": plain,
-        "plain_speedup_2_vs_1": plain[0]["wall_s"] / plain[1]["wall_s"] if len(plain) > 1 else None,
+        "plain_speedup_2_vs_1": _median(per_round, "plain_speedup_2_vs_1"),
         "overhead_per_task_vs_direct_s": overhead_direct,
         "overhead_per_task_dask_s": overhead_dask,
         "overhead_fraction_vs_direct": overhead_direct / task_s if one else None,
         "overhead_fraction_dask": overhead_dask / one["task_on_worker_s"] if one else None,
         "bytes_in_per_task": statistics.fmean(sizes_in), "bytes_out_per_task": statistics.fmean(sizes_out),
+        "per_round": per_round,
         "assumptions": {"scheduler_s_per_task": SCHEDULER_S_PER_TASK,
                         "scheduler_source": "distributed.dask.org: 'Each task suffers about 1ms of overhead'",
                         "network_bytes_per_s": NETWORK_B_PER_S, "task_s": task_s,
@@ -175,7 +230,10 @@ def bench_table(r: dict) -> str:
                      f"{run['task_on_worker_s']:>18.3f}  {run['warm_up_s']:>11.2f}  {run['errors']:>6}")
     plain = "; ".join(f"{p['processes']}: {p['wall_s']:.2f} s, a task {p['task_s']:.3f} s"
                       for p in r["plain_processes"])
-    lines += [f"  speed-up 2 vs 1 worker: {_f(r['speedup_2_vs_1'], '.2f')}x",
+    spread = r.get("speedup_2_vs_1_range")
+    rounds = ", ".join(_f(x["speedup_2_vs_1"], ".2f") for x in r.get("per_round", ()))
+    lines += [f"  speed-up 2 vs 1 worker: {_f(r['speedup_2_vs_1'], '.2f')}x, the median of {r.get('rounds', 1)} "
+              f"round(s) ({rounds}{f'; {spread[0]:.2f} .. {spread[1]:.2f}' if spread else ''})",
               f"  without Dask, plain processes ({plain}): speed-up {_f(r['plain_speedup_2_vs_1'], '.2f')}x",
               f"  overhead per task (1 worker): {_f(r['overhead_per_task_vs_direct_s'], '.4f')} s against a direct call "
               f"({_f(100 * r['overhead_fraction_vs_direct'] if r['overhead_fraction_vs_direct'] is not None else None, '.1f')}"
