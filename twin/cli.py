@@ -181,7 +181,7 @@ def cmd_diagnose(args, progress: Progress) -> int:
                                 jobs=args.jobs, drive=args.drive, force=args.force, progress=progress,
                                 allowance=None if args.event_allowance == "measured" else {})
     print(f"verdict: {result.verdict.label} ({result.wall_time_s:.1f} s); wrote {args.out}/diagnosis.json, "
-          "report.md and 2 plots")
+          "report.md and 2 plots" + "".join(f"\nfinding: {f}" for f in result.findings))
     return 0
 
 

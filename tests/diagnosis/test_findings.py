@@ -20,3 +20,18 @@ def test_an_implausible_calibration_is_a_finding_in_words():
         "the pgs1 planets fit at +16.0%, 6 sigma outside its tolerance of +-5%",
         "the C1 capacity fits at -50.0% (its bound), 9 sigma outside its tolerance of +-10%",
     ]
+
+
+def test_a_finding_names_the_effect_that_would_make_it_so_and_its_evidence():
+    # The refitted single that changes the parameter itself (inertia_error[carrier] takes over
+    # inertia:carrier) is said beside the finding, with its evidence and what names an effect.
+    from twin.diagnosis.verdict import plausibility_findings
+
+    k = 1 / math.sqrt(3)
+    dg = SimpleNamespace(nuis=SimpleNamespace(names=("inertia:carrier", "load"), sigma=(0.03 * k, 0.01 * k)))
+    fit = SimpleNamespace(x_nuis=(0.093, 0.0), sensor=None)
+    takers = {"inertia:carrier": ("inertia_error[carrier]", 19.5), "load": ("load_viscous", 3.0)}
+    assert plausibility_findings(dg, fit, takers, 106.0) == [
+        "the carrier inertia fits at +9.3%, 5 sigma outside its tolerance of +-3%; as an effect, "
+        "`inertia_error[carrier]` gains 19.5 in evidence over the calibrated twin (106 names one)",
+    ]   # the load is within its tolerance: no finding, whatever an effect gains on it

@@ -94,6 +94,18 @@ def test_report_names_folders_when_the_held_out_file_has_the_fitted_ones_name():
     assert "# Diagnosis of case_01/recording.csv" in md and "## Held-out check on case_02/recording.csv" in md
 
 
+def test_report_shows_the_findings_beside_the_verdict():
+    # docs/diagnosis.md: a finding is reported in diagnosis.json and in report.md, after the verdict
+    from dataclasses import replace
+
+    text = "the carrier inertia fits at +9.3%, 5 sigma outside its tolerance of +-3%"
+    base = result(kind=VerdictKind.NONE, chosen=candidate((), 0.0, 24000.0))
+    md = report_markdown(replace(base, findings=(text,)))
+    assert f"\n- {text}\n" in md and md.index("**Verdict: none.**") < md.index("**Findings.**") < md.index(text)
+    assert "**Findings.**" not in report_markdown(base)
+    assert DiagnosisResult.from_json(replace(base, findings=(text,)).to_json()).findings == (text,)
+
+
 def test_report_of_none_and_unexplained():
     drag = candidate((fitted("clutch_drag", {"drag_Nms_per_rad": 0.003}),), 4.0, 23990.0)
     md = report_markdown(result(kind=VerdictKind.NONE, chosen=candidate((), 0.0, 24000.0), others=(drag,)))

@@ -197,6 +197,14 @@ def _verdict(result: DiagnosisResult) -> list[str]:
     return lines
 
 
+def _findings(result: DiagnosisResult) -> list[str]:
+    """Calibrated values (or sensors) far outside their tolerance: each an explanation in its own right."""
+    if not result.findings:
+        return []
+    return (["", "**Findings.** Calibrated values far outside their tolerance, each an explanation in its own right "
+             "(the twin's value, or the rig, may be wrong):", ""] + [f"- {f}" for f in result.findings])
+
+
 def _parameters(chosen: Candidate) -> list[str]:
     if not chosen.effects:
         return []
@@ -312,7 +320,7 @@ def report_markdown(result: DiagnosisResult) -> str:
     lines = [f"# Diagnosis of {fit_name}", "",
              f"Scenario {Path(result.scenario).name}, twin driven by its {result.drive}"
              + (f"; held out: {val_name}." if val_name else "."), ""]
-    lines += _verdict(result) + ["", "**Mismatch.** " + mismatch_sentence(result), ""]
+    lines += _verdict(result) + _findings(result) + ["", "**Mismatch.** " + mismatch_sentence(result), ""]
     lines += _parameters(result.chosen)
     lines += _mismatch(result)
     lines += _fit(result)

@@ -110,17 +110,27 @@ def _candidate(fit: Fit, base_score: float, steady_score: float | None = None) -
 
 
 
-def plausibility_findings(dg: Diagnosis, fit: Fit) -> list[str]:
+def plausibility_findings(dg: Diagnosis, fit: Fit, takers: dict[str, tuple[str, float]] | None = None,
+                          needed: float | None = None) -> list[str]:
     """A calibrated parameter further than PLAUSIBLE_SIGMAS tolerance sigmas from nominal, or at its
-    bound, and a sensor far from its prior: each a finding in words, never a silent nuisance."""
+    bound, and a sensor far from its prior: each a finding in words, never a silent nuisance.
+    ``takers``: calibration name -> (label, evidence) of the refitted effect that changes that
+    parameter itself (the explanation the finding stands for), said beside it with the evidence
+    ``needed`` to name an effect."""
     out = []
     for name, x, s in zip(dg.nuis.names, fit.x_nuis, dg.nuis.sigma):
         at_bound = abs(x) >= NUISANCE_BOUND * (1 - 1e-6)
         if abs(x) > PLAUSIBLE_SIGMAS * s or at_bound:
             what, _, member = name.partition(":")
             verb = "fit" if what == "planets" else "fits"
-            out.append(f"the {member + ' ' if member else ''}{what} {verb} at {x:+.1%}{' (its bound)' if at_bound else ''}, "
-                       f"{abs(x) / s:.0f} sigma outside its tolerance of +-{s * math.sqrt(3):.0%}")
+            bound = " (its bound)" if at_bound else ""
+            text = (f"the {member + ' ' if member else ''}{what} {verb} at {x:+.1%}{bound}, "
+                    f"{abs(x) / s:.0f} sigma outside its tolerance of +-{s * math.sqrt(3):.0%}")
+            if takers and name in takers:
+                label, gain = takers[name]
+                text += (f"; as an effect, `{label}` gains {gain:.1f} in evidence over the calibrated twin"
+                         + (f" ({needed:.0f} names one)" if needed is not None else ""))
+            out.append(text)
     out += sensor_findings(fit.sensor or {}, sigmas=PLAUSIBLE_SIGMAS)
     return out
 
@@ -282,7 +292,15 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
             unexplained_note = _describe_residual(remaining) + f"; reduced chi-square {reduced_chi2:.2f}"
             if chosen is cal or remaining:
                 verdict = "unexplained"
-        findings = plausibility_findings(dg, chosen)
+        # each implausible calibration beside the refitted single that would make it so
+        takers: dict[str, tuple[str, float]] = {}
+        for f in (f for f in fits if len(f.effects) == 1):
+            e = f.effects[0]
+            for nm in EFFECTS[e.id].replaces_nuisance(e.options):
+                gain = base_score - f.stats.bic_eff
+                if nm not in takers or gain > takers[nm][1]:
+                    takers[nm] = (f.label, gain)
+        findings = plausibility_findings(dg, chosen, takers, needed)
         # ties
         ties = []
         if chosen is not cal:
