@@ -61,9 +61,9 @@ def add_commands(command) -> None:
                    "tasks (each should take a second or more)")
     b.add_argument("--tasks", type=whole(2, 1000, "a number of tasks"), default=8, metavar="N",
                    help="runs per measurement")
-    b.add_argument("--rounds", type=whole(1, 20, "a number of rounds"), default=3, metavar="K",
-                   help="every measurement repeated K times, the order of 1 and 2 workers alternating; the figures "
-                        "are the medians (default: 3)")
+    b.add_argument("--rounds", type=whole(1, 20, "a number of rounds"), default=3, metavar="ROUNDS",
+                   help="every measurement repeated this many times, the order of 1 and 2 workers alternating; the "
+                        "figures are the medians (default: 3)")
     b.add_argument("--json", action="store_true", help="as JSON")
     s = command("sweep", cmd_sweep, SWEEP_HELP)
     s.add_argument("scenario", help="scenario file (.toml), or the name of one in scenarios/")
