@@ -79,6 +79,11 @@ def inputs(tmp_path) -> dict[str, str]:
 BAD_INPUT = [
     ("load_inf", "testbench bench_base --out {out} --load-torque-Nm inf", "--load-torque-Nm: expected a finite number"),
     ("speed_nan", "testbench bench_base --out {out} --set-speed-rpm nan", "--set-speed-rpm: expected a finite number"),
+    # a set speed and a load admitted as a scenario's are (io.scenario.check_operating_point)
+    ("speed_beyond_range", "testbench bench_base --out {out} --set-speed-rpm 1e6",
+     "--set-speed-rpm: expected a set speed in rpm within +-30000"),
+    ("load_beyond_range", "testbench bench_base --out {out} --load-torque-Nm 500",
+     "--load-torque-Nm: expected a load in N m within +-79.92"),
     ("scenario_symlink_loop", "run {loop_toml} --out {out}", "loop.toml: file: cannot read (Too many levels of symbolic"),
     ("recording_symlink_loop", "diagnose bench_base {loop_csv} --out {out}", "loop.csv: file: cannot read (Too many"),
     ("validation_symlink_loop", "diagnose bench_base {loop_csv} --validate {loop_csv} --out {out}", "loop.csv: file:"),

@@ -62,6 +62,10 @@ def test_a_documented_speed_loop_is_the_twins(tmp_path, scenario):
     ({"extra": {"controller_rate_hz": "700"}}, "metadata controller_rate_hz"),   # 1/700 s is no whole step count
     ({"extra": {"controller_rate_hz": "1000", "controller_delay_samples": "1.5"}}, "metadata controller_delay_samples"),
     ({"extra": {"controller_delay_samples": "1"}}, "metadata controller_delay_samples"),   # with no rate
+    ({"extra": {"speed_filter_s": "nan"}}, "metadata speed_filter_s"),     # the sensor prior's filter
+    ({"extra": {"torque_filter_s": "inf"}}, "metadata torque_filter_s"),
+    ({"extra": {"torque_filter_s": "-0.01"}}, "metadata torque_filter_s"),
+    ({"extra": {"torque_filter_s": "abc"}}, "metadata torque_filter_s"),
 ])
 def test_inconsistent_metadata_is_one_line_bad_input(tmp_path, scenario, kwargs, field):
     with pytest.raises(TwinInputError) as info:

@@ -117,11 +117,14 @@ def test_twin_testbench_exits_3_and_writes_neither_recording_nor_answer(tmp_path
     assert not out.exists() and not (tmp_path / "rec.answer.json").exists()
 
 
-def test_twin_testbench_with_a_huge_load_on_the_command_line_exits_3(tmp_path, capsys):
+def test_twin_testbench_with_a_huge_load_on_the_command_line_is_refused_before_the_run(tmp_path, capsys):
+    # a load no scenario may have is bad input (exit 2, before any run), not a fault of the run
     path = tmp_path / "short.toml"
     path.write_text(SHORT)
     out = tmp_path / "rec"
-    assert main(["testbench", str(path), "--out", str(out), "--load-torque-Nm", "1e12"]) == 3
+    assert main(["testbench", str(path), "--out", str(out), "--load-torque-Nm", "1e12"]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("twin:")]
+    assert len(err) == 1 and "--load-torque-Nm: expected a load in N m within" in err[0], err
     assert not out.exists() and not (tmp_path / "rec.answer.json").exists()
 
 

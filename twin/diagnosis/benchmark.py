@@ -12,6 +12,7 @@ import json
 import statistics
 from pathlib import Path
 
+from twin.diagnosis.experiment import experiment
 from twin.diagnosis.result import DiagnosisResult, VerdictKind, reduction
 from twin.diagnosis.verdict import diagnose
 from twin.io.scenario import load_scenario
@@ -67,6 +68,7 @@ def run_benchmark(bank_dir: Path, answers_file: Path, *, limit: int | None = Non
     if not Path(answers_file).is_file():
         raise TwinInputError(str(answers_file), "--answers", "expected the bank's answer key file")
     cases = sorted(p for p in (Path(bank_dir) / "cases").iterdir() if p.is_dir())[:limit]
+    check_bank(cases, answers_file)
     results = {}
     task = progress_of(progress).task("benchmark", total=len(cases), unit="case")
     for folder in cases:
@@ -76,11 +78,37 @@ def run_benchmark(bank_dir: Path, answers_file: Path, *, limit: int | None = Non
         results[folder.name] = res
         task.update(1, last=f"{folder.name} {res.verdict.label}")
     task.close()
+    return score(results, _answer_cases(answers_file))   # the key's answers read only now, to score
+
+
+def _answer_cases(answers_file: Path) -> dict:
+    from twin.errors import TwinInputError
+
     try:
-        answers = json.loads(Path(answers_file).read_text())["cases"]   # opened only now, to score
-    except (ValueError, KeyError, TypeError):
-        raise TwinInputError(str(answers_file), "cases", "expected the JSON answer key of twin testbench --bank") from None
-    return score(results, answers)
+        cases = json.loads(Path(answers_file).read_text())["cases"]
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+        cases = None
+    if not isinstance(cases, dict):
+        raise TwinInputError(str(answers_file), "cases", "expected the JSON answer key of twin testbench --bank")
+    return cases
+
+
+def check_bank(cases: list[Path], answers_file: Path) -> None:
+    """Every case's scenario, recording and held-out recording checked as twin diagnose checks them,
+    and the answer key's form (an entry for every case), before any diagnosis. What the key says of a
+    case is not read here: it is opened again, to score, only after the diagnoses."""
+    from twin.errors import TwinInputError
+
+    if not cases:
+        raise TwinInputError(str(answers_file), "--bank", "expected at least one case folder in the bank's cases/")
+    missing = [c.name for c in cases if c.name not in _answer_cases(answers_file)]
+    if missing:
+        raise TwinInputError(str(answers_file), "cases", f"expected an answer for every case of the bank; none for "
+                             f"{', '.join(missing[:3])}{' ...' if len(missing) > 3 else ''}")
+    for folder in cases:
+        scenario = load_scenario(folder / "scenario.toml")
+        for name in ("recording.csv", "validation.csv"):
+            experiment(scenario, folder / name)
 
 
 def score(results: dict[str, DiagnosisResult], answers: dict) -> dict:

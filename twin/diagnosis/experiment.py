@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.diagnosis.measurement import Sampling, prior_for, sampling_for
+from twin.diagnosis.measurement import Sampling, check_filter, prior_for, sampling_for
 from twin.errors import TwinInputError
 from twin.io.recording import Recording, read_recording
 from twin.io.scenario import Scenario, check_operating_point, documented_controller
@@ -71,6 +71,8 @@ def experiment(scenario: Scenario, recording_path: str | Path, drive: str = "con
     elif drive != "controller":
         raise TwinInputError("twin diagnose", "--drive", f"expected one of {DRIVES}, got {drive!r}")
     dt = 1.0 / meta.sample_rate_hz
+    for c in channels:
+        check_filter(c, dict(meta.extra), where)
     sampling = {c: sampling_for(c, dict(meta.extra), rec.channels[c], dt, where) for c in channels}
     return Experiment(str(scenario.path), str(recording_path), spec, rec, latency("speed_latency_s"),
                       latency("torque_latency_s"), channels, drive,

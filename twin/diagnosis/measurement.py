@@ -192,6 +192,22 @@ def hold_phase(y: np.ndarray, hold: int) -> int:
     return int(np.argmax(counts))
 
 
+def check_filter(channel: str, extra: dict, where: str = "recording") -> None:
+    """A channel's documented filter time constant (``speed_filter_s``, ``torque_filter_s``), if
+    any: finite, 0 to MAX_FILTER_S."""
+    kind = "speed" if channel.endswith("_rpm") else "torque"
+    text = extra.get(f"{kind}_filter_s")
+    if text is None:
+        return
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (math.isfinite(v) and 0 <= v <= MAX_FILTER_S):
+        raise TwinInputError(where, f"metadata {kind}_filter_s", f"expected a time constant in s, 0 to {MAX_FILTER_S:g}, "
+                             f"got {text!r}")
+
+
 def sampling_for(channel: str, extra: dict, y: np.ndarray, sample_period_s: float, where: str = "recording") -> Sampling:
     """A channel's documented sampling (``torque_average_s``, ``torque_hold_s``; speeds: ``speed_...``),
     its hold phase read from the recording itself."""

@@ -7,11 +7,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from twin.diagnosis.experiment import experiment
 from twin.diagnosis.report import report_markdown
 from twin.diagnosis.result import DiagnosisResult
 from twin.diagnosis.verdict import diagnose
 from twin.io.outputs import check_output_dir, staged_dir, write_json, write_text
-from twin.io.recording import read_recording
 from twin.io.scenario import Scenario
 from twin.report import plots
 
@@ -43,7 +43,7 @@ def diagnose_to_folder(scenario: Scenario, recording, out, *, validate=None, job
     ``allowance``: as twin.diagnosis.verdict.diagnose takes it (None: the measured one)."""
     for path in (recording, validate):
         if path is not None:
-            read_recording(path, min_duration_s=scenario.spec.duration_s)   # bad input ends here, before any work
+            experiment(scenario, path, drive)   # bad input (file, metadata, drive) ends here, before any work
     check_output_dir(out, force=force, inputs=[scenario.path, recording, validate])
     result, arrays = diagnose(scenario, recording, validate_path=validate, jobs=jobs, drive=drive, progress=progress,
                               allowance=allowance)

@@ -161,6 +161,8 @@ def diagnose(scenario: Scenario, recording_path, *, validate_path=None, jobs: in
     measured by twin.diagnosis.allowance; slow). ``progress``
     (:mod:`twin.progress`) counts its stages and, within them, the batches of simulations."""
     t_start = time.perf_counter()
+    if validate_path is not None:
+        experiment(scenario, validate_path, drive)   # a bad held-out recording ends here, before any work
     dg = Diagnosis(scenario, recording_path, jobs=jobs, max_nfev=max_nfev, drive=drive, fit_sensors=fit_sensors)
     stages = progress_of(progress).task("diagnosis", total=7 + (validate_path is not None), unit="stage")
     dg.ev.progress = progress_of(progress)

@@ -39,7 +39,7 @@ from twin.io.outputs import (
     staged_dir,
 )
 from twin.io.recording import Recording, RecordingMeta, write_recording
-from twin.io.scenario import Scenario
+from twin.io.scenario import Scenario, check_operating_point
 from twin.model.mjcf import Numerics
 from twin.progress import progress_of
 from twin.sim.run import run
@@ -233,6 +233,11 @@ def record_to_folder(scenario: Scenario, out, *, effects: Sequence[EffectInstanc
     if answer_path.resolve().is_relative_to(Path(out).resolve()):
         raise TwinInputError(str(answer_path), "--answer", "expected a file outside the output folder (the key must "
                              "be kept apart)")
+    if conditions:   # a changed set speed or load is admitted as a scenario's or a recording's is
+        spec = scenario.spec
+        check_operating_point(spec, float(conditions.get("set_speed_rpm", spec.controller.set_speed_rad_s * RPM_PER_RAD_S)),
+                              float(conditions.get("load_torque_Nm", spec.load_torque_Nm)), "twin testbench",
+                              ("--set-speed-rpm", "--load-torque-Nm"))
     check_output_dir(out, force=force, inputs=[scenario.path])
     check_output_file(answer_path, force=force, field="--answer")
     with progress_of(progress).task("recording", total=2, unit="run") as task:
