@@ -188,3 +188,26 @@ def test_files_that_are_no_log(tmp_path):
             read_log(path)
         msg = str(err.value)
         assert "\n" not in msg and msg.startswith(f"{path}: file: ") and expected in msg, msg
+
+
+@pytest.mark.parametrize("keep", [64, 200, 0.5])
+def test_a_truncated_mf4_is_one_line_and_no_ignored_exception(tmp_path, monkeypatch, keep):
+    # asammdf's half-built reader raises again when it is collected (its __del__); Python would print
+    # that as an ignored exception with a traceback beside the one line (twin.io.log_mdf._forget)
+    import gc
+    import sys
+
+    ignored = []
+    monkeypatch.setattr(sys, "unraisablehook", ignored.append)
+    (ts, vs), _, _ = _bus_like()
+    whole = tmp_path / "whole.mf4"
+    write_mf4(whole, [[("TransInputShaftSpeed", ts, vs, "rpm")]])
+    data = whole.read_bytes()
+    cut = tmp_path / "cut.mf4"
+    cut.write_bytes(data[:keep if isinstance(keep, int) else int(len(data) * keep)])
+    with pytest.raises(TwinInputError) as err:
+        read_log(cut)
+    assert str(err.value).startswith(f"{cut}: file: cannot read as MDF") and "\n" not in str(err.value)
+    del err
+    gc.collect()
+    assert not ignored, [f"{u.exc_type.__name__}: {u.exc_value}" for u in ignored]

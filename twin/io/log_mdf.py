@@ -11,7 +11,10 @@ map names the one it means. What asammdf warns about while reading becomes the l
 
 from __future__ import annotations
 
+import gc
 import logging
+import sys
+import traceback
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +48,19 @@ def _numeric(samples: np.ndarray) -> bool:
     return samples.ndim == 1 and samples.dtype.kind in "biuf" and samples.dtype.names is None
 
 
+def _forget(exc: BaseException) -> None:
+    """Release what a failed open left in the exception's frames now, quietly: asammdf's half-built
+    reader raises again in its __del__ (its file was never set), which Python would print as an
+    ignored exception with a traceback, at whatever moment the object is collected."""
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda _unraisable: None
+    try:
+        traceback.clear_frames(exc.__traceback__)
+        gc.collect()
+    finally:
+        sys.unraisablehook = hook
+
+
 def read_mdf(path: Path) -> Log:
     """Read an MDF file's numeric channels, each on its own time base (see the module docstring)."""
     where = str(path)
@@ -64,6 +80,7 @@ def read_mdf(path: Path) -> Log:
             mdf = MDF(str(path))
         except Exception as exc:   # asammdf raises many kinds on a damaged file
             msg = " ".join(str(exc).split())[:160]
+            _forget(exc)
             raise TwinInputError(where, "file", f"cannot read as MDF ({type(exc).__name__}: {msg}); {_EXPECTED}") from None
         try:
             version = str(mdf.version)
