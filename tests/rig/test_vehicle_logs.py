@@ -239,3 +239,24 @@ def test_a_log_of_three_minutes_has_10_to_30_shifts_each_found_from_the_gear_sig
         assert (ev.from_gear, ev.to_gear) == (s["from"], s["to"])
         assert abs(ev.time_s - s["released_s"]) <= ev.uncertainty_s and abs(ev.end_s - s["engaged_s"]) <= ev.end_uncertainty_s
         assert "timeouts" not in s, s   # every step of every shift done, none waited out
+
+
+def test_a_log_without_a_shift_is_refused_in_one_line(written, tmp_path):
+    # its first 3 s hold no shift (the first is later): nothing to diagnose a log by, so bad input
+    # before any run, not an empty verdict (twin.diagnosis.log_diagnosis.LogDiagnosis)
+    from asammdf import MDF
+
+    from twin.diagnosis.log_diagnosis import LogDiagnosis
+    from twin.io.scenario import load_scenario
+
+    assert min(s["command_s"] for s in written["answer"]["shifts"]) > 3.0
+    src = MDF(str(written["out"] / "vehicle_log_001.mf4"))
+    cut = src.cut(stop=3.0)
+    cut.save(tmp_path / "first3s.mf4", overwrite=True)
+    cut.close()
+    src.close()
+    with pytest.raises(TwinInputError) as err:
+        LogDiagnosis(load_scenario("ev_vehicle_log"), tmp_path / "first3s.mf4",
+                     written["out"] / "vehicle_log_001.channels.toml")
+    assert err.value.field == "shifts" and "expected at least one shift" in str(err.value)
+    assert "\n" not in str(err.value)

@@ -55,7 +55,7 @@ def cmd_diagnose_log(args, progress) -> int:
     print(f"verdict: {result['verdict']} ({len(result['segments'])} segments, {shifts} shifts, "
           f"{result['wall_time_s']:.1f} s); held-out shifts: "
           f"{'-' if held is None else f'{100 * held:.0f}%'} lower residual RMS than the nominal twin; wrote "
-          f"{args.out}/log_diagnosis.json, log_segments.csv and log_overlay.png")
+          f"{args.out}/{', '.join(result['files'][:-1])} and {result['files'][-1]}")
     if result.get("unidentified"):
         print(f"not named, at an end of its range (no finite interval): {', '.join(result['unidentified'])}")
     return 0

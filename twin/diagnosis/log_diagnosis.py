@@ -63,6 +63,7 @@ from twin.diagnosis.params import free_params
 from twin.diagnosis.result import Verdict, VerdictKind
 from twin.diagnosis.rules import EVIDENCE_MIN, TIE_MARGIN
 from twin.effects import EFFECTS, EffectInstance, check_instance
+from twin.errors import TwinInputError
 from twin.progress import progress_of
 
 REFINE_TOP = 2           # variants refitted in every segment
@@ -78,6 +79,15 @@ class LogDiagnosis:
         self.log_path, self.channels_path = str(log_path), str(channels_path)
         self.data = read_log_data(log_path, channels_path, self.layout)
         self.segments = cut_segments(self.data, steady=steady)
+        if not any(seg.kind == "shift" for seg in self.segments):
+            # the shifts time every signal and carry the effects of an engagement: without one there is
+            # nothing to diagnose a log by (module docstring)
+            lo, hi = self.data.span_s
+            unnamed = "; ".join(f"{src} takes {', '.join(f'{v:g}' for v in sorted(vals))}, which [gears] does not name"
+                                for src, vals in self.data.events.unnamed.items() if vals)
+            raise TwinInputError(self.log_path, "shifts", f"expected at least one shift between two gears of the "
+                                 f"channel map's [gears] with its surroundings inside the log; found none in "
+                                 f"{lo:g} to {hi:g} s{f' ({unnamed})' if unnamed else ''}; twin log shows the events")
         self.progress = progress_of(progress)
         self.jobs = jobs
         self.fits: dict[int, SegmentFit] = {}

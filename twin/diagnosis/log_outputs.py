@@ -86,11 +86,12 @@ def write_log_diagnosis(out, result: dict, overlay: dict | None, *, force: bool 
 
 def diagnose_log_to_folder(scenario, log, channels, out, *, jobs: int = 2, force: bool = False,
                            progress=None) -> dict:
-    """Read the log and its map, check ``out``, diagnose, write the folder; returns the result."""
+    """Read the log and its map, check ``out``, diagnose, write the folder; returns the result, the
+    files written under ``files``."""
     from twin.diagnosis.log_diagnosis import LogDiagnosis
 
     check_output_dir(out, force=force, inputs=[scenario.path, log, channels])
     dx = LogDiagnosis(scenario, log, channels, jobs=jobs, progress=progress)   # bad input ends here
     result = dx.run()
-    write_log_diagnosis(out, result, dx.overlay, force=force)
-    return result
+    files = write_log_diagnosis(out, result, dx.overlay, force=force)
+    return dict(result, files=list(files))
