@@ -84,6 +84,8 @@ BAD_INPUT = [
      "--set-speed-rpm: expected a set speed in rpm within +-30000"),
     ("load_beyond_range", "testbench bench_base --out {out} --load-torque-Nm 500",
      "--load-torque-Nm: expected a load in N m within +-79.92"),
+    ("sweep_seed_without_lhs", "sweep bench_base --vary capacity.C_ru2=4:8:2 --seed 3 --out {out}",
+     "--seed: used only with --lhs"),
     ("scenario_symlink_loop", "run {loop_toml} --out {out}", "loop.toml: file: cannot read (Too many levels of symbolic"),
     ("recording_symlink_loop", "diagnose bench_base {loop_csv} --out {out}", "loop.csv: file: cannot read (Too many"),
     ("validation_symlink_loop", "diagnose bench_base {loop_csv} --validate {loop_csv} --out {out}", "loop.csv: file:"),

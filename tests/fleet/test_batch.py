@@ -174,6 +174,46 @@ def test_an_unreachable_scheduler_is_one_line(scenario, tmp_path, capsys, monkey
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("reply, needle", [(None, "no answer within 0.5 s"),                    # accepts, then silent
+                                           (b"HTTP/1.1 400 Bad Request\r\n\r\n" * 3, "does not speak Dask's")])
+def test_a_peer_that_is_no_scheduler_is_one_line_within_the_timeout(scenario, tmp_path, capsys, monkeypatch, reply,
+                                                                       needle):
+    # a server that accepts the connection and never answers, or answers in another protocol: the
+    # client's own connect would wait forever, or read a frame length of exabytes (batch._probe_scheduler)
+    import socket
+    import threading
+    import time
+
+    monkeypatch.setattr(batch_mod, "CONNECT_TIMEOUT_S", 0.5)
+    server = socket.create_server(("127.0.0.1", 0))
+    conns = []
+
+    def serve():
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                return
+            conns.append(conn)
+            if reply is not None:
+                conn.sendall(reply)
+
+    threading.Thread(target=serve, daemon=True).start()
+    addr = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    t0 = time.perf_counter()
+    try:
+        code = main(["sweep", scenario, "--vary", "load.torque_Nm=2:2.5:2", "--out", str(tmp_path / "o"),
+                     "--scheduler", addr])
+    finally:
+        server.close()
+        for c in conns:
+            c.close()
+    assert code == 2 and time.perf_counter() - t0 < 5.0
+    err = capsys.readouterr().err
+    assert err.startswith(f"twin: error: twin sweep: --scheduler: cannot reach '{addr}'") and err.count("\n") == 1
+    assert needle in err and not (tmp_path / "o").exists()
+
+
 class _KillOnce(Progress):
     """Kills, once the first task is in, the process of a worker that is running one."""
 

@@ -73,7 +73,7 @@ def add_commands(command) -> None:
                         "(docs/fleet.md); repeatable, full factorial")
     s.add_argument("--lhs", type=whole(1, 100_000, "a number of runs"), metavar="N",
                    help="N runs of a Latin hypercube over the ranges instead of the full factorial")
-    s.add_argument("--seed", type=SEED, default=0, help="with --lhs: the seed of the hypercube")
+    s.add_argument("--seed", type=SEED, default=None, help="with --lhs: the seed of the hypercube (default: 0)")
     _batch_args(s, "twin sweep")
 
 
@@ -129,7 +129,9 @@ def cmd_fleet_diagnose(args, progress) -> int:
 def cmd_sweep(args, progress) -> int:
     from twin.fleet.sweep import open_folder, plan_sweep, run_sweep
 
-    plan = plan_sweep(args.scenario, args.vary, lhs=args.lhs, seed=args.seed)   # every point checked, before any work
+    if args.seed is not None and args.lhs is None:
+        raise TwinInputError("twin sweep", "--seed", "used only with --lhs (a full-factorial grid draws nothing)")
+    plan = plan_sweep(args.scenario, args.vary, lhs=args.lhs, seed=args.seed or 0)   # every point checked, before any work
     _check_cluster(args, "twin sweep")
     open_folder(plan, args.out, force=args.force, create=False)
     try:

@@ -70,6 +70,31 @@ def describe(client) -> str:
             f"{'/'.join(map(str, threads)) or '?'} thread(s); dashboard {link}{pages}")
 
 
+def _probe_scheduler(address: str, timeout_s: float) -> None:
+    """Connect to ``address`` and ask who it is, all within ``timeout_s``: a peer that accepts the
+    connection and then never answers (or answers in another protocol) would hold the client's own
+    connect forever, or make it read a garbage frame length. Raises unless a Dask scheduler answers."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def probe():
+        comm = await connect(address, timeout=timeout_s)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            reply = await comm.read()
+        finally:
+            comm.abort()
+        kind = reply.get("type") if isinstance(reply, dict) else type(reply).__name__
+        if kind != "Scheduler":
+            raise ValueError(f"it answers as {kind!r}, not as a scheduler")
+
+    try:
+        asyncio.run(asyncio.wait_for(probe(), timeout_s))
+    except asyncio.TimeoutError:
+        raise TimeoutError(f"no answer within {timeout_s:g} s") from None
+
+
 @contextmanager
 def dask_client(scheduler: str | None = None, workers: int = 2, *, say: Callable[[str], None] | None = _stderr,
                 where: str = "twin fleet") -> Iterator[Any]:
@@ -81,11 +106,14 @@ def dask_client(scheduler: str | None = None, workers: int = 2, *, say: Callable
 
     if scheduler:
         try:
+            _probe_scheduler(scheduler, CONNECT_TIMEOUT_S)
             client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
-        except (OSError, TimeoutError, ValueError, TypeError) as exc:
-            raise TwinInputError(where, "--scheduler", f"cannot reach {scheduler!r} ({type(exc).__name__}: "
-                                 f"{str(exc).splitlines()[0] if str(exc) else ''}); expected the address of a running "
-                                 "Dask scheduler (tcp://HOST:PORT)") from None
+        except Exception as exc:   # whatever a peer that is no Dask scheduler makes the client raise
+            why = ("it does not speak Dask's protocol: its first bytes read as an absurd frame length"
+                   if isinstance(exc, MemoryError) else
+                   f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+            raise TwinInputError(where, "--scheduler", f"cannot reach {scheduler!r} ({why}); expected the address of "
+                                 "a running Dask scheduler (tcp://HOST:PORT)") from None
         cluster = None
     else:
         with dask.config.set({"distributed.scheduler.allowed-failures": RETRIES}):
