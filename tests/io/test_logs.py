@@ -143,7 +143,7 @@ GOOD = "time [s],A [rpm],B\n0.0,1.0,\n0.01,,2.0\n0.02,3.0,4.0\n"
     ("time,A,B\n0.0,1,5,2.0\n0.01,2,2\n", "line 2", "decimal comma"),
     ('time,A\n0.0,"1,5"\n0.01,2\n', "column A line 2", "decimal comma"),
     ("time,A\n0.0,1\n0.0,2\n", "column time line 3", "strictly increasing"),
-    ("time,A\n0.1,1\n0.05,2\n", "column time line 3", "strictly increasing"),
+    ("time,A\n0.1,1\n0.05,2\n", "column time line 3", "time 0.05 s after 0.1 s; expected strictly increasing"),
     ("speed,A\n0.0,1\n0.01,2\n", "column speed", "not time"),
     ("time [rpm],A\n0.0,1\n0.01,2\n", "column time", "not a time"),
     ("time,A\n0.0,abc\n0.01,2\n", "column A line 2", "expected a number or an empty cell"),

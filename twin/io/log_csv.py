@@ -167,8 +167,8 @@ def read_csv_log(where: str, lines: list[str]) -> Log:
     back = np.flatnonzero(step <= 0)
     if back.size:
         i = back[0]
-        raise TwinInputError(where, f"column {names[0]} line {first_line + i + 1}", f"time {t[i + 1]!r} s after "
-                             f"{t[i]!r} s; expected strictly increasing times")
+        raise TwinInputError(where, f"column {names[0]} line {first_line + i + 1}", f"time {float(t[i + 1])!r} s after "
+                             f"{float(t[i])!r} s; expected strictly increasing times")
     signals = {}
     for j, name in enumerate(names[1:]):
         vals = cols[j]

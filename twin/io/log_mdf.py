@@ -129,8 +129,8 @@ def read_mdf(path: Path) -> Log:
         bad = np.isinf(sig.values)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise TwinInputError(where, f"signal {label}", f"sample {i + 1} (t = {sig.time_s[i]!r} s) is "
-                                 f"{sig.values[i]!r}; expected finite values")
+            raise TwinInputError(where, f"signal {label}", f"sample {i + 1} (t = {float(sig.time_s[i])!r} s) is "
+                                 f"{float(sig.values[i])!r}; expected finite values")
         check_signal(where, sig)
         signals[label] = sig
     if not signals:

@@ -101,12 +101,12 @@ def check_signal(where: str, sig: LogSignal) -> None:
     t = sig.time_s
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
-        raise TwinInputError(where, f"signal {sig.name}", f"time of sample {bad[0] + 1} is {t[bad[0]]!r}; expected "
-                             "finite times in s")
+        raise TwinInputError(where, f"signal {sig.name}", f"time of sample {bad[0] + 1} is {float(t[bad[0]])!r}; "
+                             "expected finite times in s")
     step = np.diff(t)
     back = np.flatnonzero(step <= 0)
     if back.size:
         i = back[0]
         what = "repeats" if step[i] == 0 else "goes back"
-        raise TwinInputError(where, f"signal {sig.name}", f"time {what} at sample {i + 2} ({t[i + 1]!r} s after "
-                             f"{t[i]!r} s); expected strictly increasing times")
+        raise TwinInputError(where, f"signal {sig.name}", f"time {what} at sample {i + 2} ({float(t[i + 1])!r} s after "
+                             f"{float(t[i])!r} s); expected strictly increasing times")
