@@ -62,6 +62,26 @@ def test_an_unnamed_code_between_two_gears_gives_one_event_with_an_end():
     assert value == 0.0 and held == pytest.approx(0.4, abs=1e-9)
 
 
+def test_a_named_neutral_within_a_shift_is_the_shifts_own_and_a_long_one_is_a_stop():
+    # a map that names the in-shift code as the layout's neutral: 0.3 s in it between two gears is
+    # the shift's own (log_events.NEUTRAL_IN_SHIFT_S, 2 s), one event 1 -> 2 as with the code unnamed;
+    # 3 s in it is a stop in neutral, the changes into and out of it events of their own
+    gear_of = {**GEAR_OF, 0.0: "neutral"}
+    t = np.arange(400) * 0.02
+    v = np.where(t < 2.0, 1.0, np.where(t < 2.3, 0.0, 2.0))
+    (e,) = ev.gear_signal_events(t, v, gear_of, through=("neutral",))
+    assert (e.from_gear, e.to_gear) == (LOW, HIGH) and e == ev.gear_signal_events(t, v, GEAR_OF)[0]
+    assert _within(e.time_s, e.uncertainty_s, 2.0) and _within(e.end_s, e.end_uncertainty_s, 2.3)
+    v = np.where(t < 2.0, 1.0, np.where(t < 5.0, 0.0, 2.0))
+    a, b = ev.gear_signal_events(t, v, gear_of, through=("neutral",))
+    assert (a.from_gear, a.to_gear, b.from_gear, b.to_gear) == (LOW, "neutral", "neutral", HIGH)
+    # find_events passes over the layout's gears that are not forward ones
+    q = {"gear_actual": type("Q", (), {"time_s": t, "values": np.where(t < 2.0, 1.0, np.where(t < 2.3, 0.0, 2.0)),
+                                       "hold_s": 0.0})()}
+    report = ev.find_events(q, TABLE.forward, RATIOS, gear_of=gear_of)
+    assert [(x.from_gear, x.to_gear) for x in report.events] == [(LOW, HIGH)]
+
+
 def _speeds(t0=3.7, t1=3.79, t_down=(5.0, 5.08)):
     """Output speed from rest (a sensor reading 0 below 0.5 rad/s), the ratio R1, a ramp to R2
     over [t0, t1] (the inertia phase), and back over t_down; input = ratio * output."""

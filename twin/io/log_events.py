@@ -7,7 +7,10 @@ Three sources, each giving events with a time, its uncertainty, the gear before 
   time is their midpoint, its uncertainty half their interval plus the signal's hold (a bus signal
   held between updates may have changed up to a hold before the sample shows it). Values the gear
   map does not name (a neutral or 'shift in progress' code) are passed over: the event then runs
-  from leaving the old gear's value (``time_s``) to reaching the new one (``end_s``);
+  from leaving the old gear's value (``time_s``) to reaching the new one (``end_s``). So is a value
+  the map names as a gear that is not a forward gear (its ``neutral``) for up to
+  ``NEUTRAL_IN_SHIFT_S``: the shift's own neutral (the old gear released, the new not yet engaged);
+  held longer, it is a stop in neutral, and the changes into and out of it are events of their own;
 - the shift-in-progress flag (:func:`flag_events`): a rising edge (``time_s``) and the falling
   edge after it (``end_s``), each timed as a gear signal's change;
 - with neither, the speed ratio input / output (:func:`ratio_segments`, :func:`ratio_events`): the
@@ -31,6 +34,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+NEUTRAL_IN_SHIFT_S = 2.0     # a neutral held this long or less between two gears is the shift's own (a choice: the
+                             # vehicle rig's dogs are out 0.11 to 0.35 s, release to engagement, in the car and the
+                             # truck; a slow synchroniser takes a second or so; a driver's stop in neutral, longer)
 RATIO_RTOL_MAX = 0.03        # the default band: 3 % of the ratio, or less where the gears lie closer
 BAND_SHARE = 0.5             # ... at most this share of the closest two gears' relative gap
 MIN_SEGMENT_S = 0.1          # a gear held for less than this is not a gear (a ratio passing through)
@@ -93,9 +99,10 @@ def _check_time(time_s: np.ndarray, values: np.ndarray, what: str) -> None:
 
 
 def gear_signal_events(time_s, values, gear_of: Mapping[float, str], *, hold_s: float = 0.0,
-                       source: str = "gear_actual") -> tuple[ShiftEvent, ...]:
+                       source: str = "gear_actual", through: Sequence[str] = ()) -> tuple[ShiftEvent, ...]:
     """The shifts a gear signal shows: every change from one named gear to another (see the module
-    docstring). ``gear_of`` maps a signal value to a gear name."""
+    docstring). ``gear_of`` maps a signal value to a gear name; ``through``: gears (a neutral) held
+    for up to NEUTRAL_IN_SHIFT_S between two others are passed over as the shift's own."""
     t, v = np.asarray(time_s, dtype=np.float64), np.asarray(values, dtype=np.float64)
     _check_time(t, v, source)
     events = []
@@ -104,6 +111,8 @@ def gear_signal_events(time_s, values, gear_of: Mapping[float, str], *, hold_s: 
         gear = gear_of.get(value)
         if gear is None:
             continue
+        if gear in through and prev is not None and b + 1 < len(t) and t[b + 1] - t[a] <= NEUTRAL_IN_SHIFT_S:
+            continue   # left before the log ends, within a shift's neutral: the shift's own
         if prev is not None and gear != gear_of[prev[2]]:
             t0, u0 = _edge(t, prev[1], hold_s)
             end = _edge(t, a - 1, hold_s) if a > prev[1] + 1 else (None, None)
@@ -332,7 +341,8 @@ def find_events(quantities: Mapping[str, object], forward: Sequence[str], ratios
     for key in ("gear_actual", "gear_selected"):
         q = quantities.get(key)
         if q is not None:
-            by_source[key] = gear_signal_events(q.time_s, q.values, gear_of, hold_s=q.hold_s, source=key)
+            by_source[key] = gear_signal_events(q.time_s, q.values, gear_of, hold_s=q.hold_s, source=key,
+                                                through=sorted(set(gear_of.values()) - set(forward)))
             unnamed[key] = unnamed_values(q.time_s, q.values, gear_of)
     flag = quantities.get("shift_active")
     if flag is not None:
