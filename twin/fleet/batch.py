@@ -75,8 +75,17 @@ def _probe_scheduler(address: str, timeout_s: float) -> None:
     connection and then never answers (or answers in another protocol) would hold the client's own
     connect forever, or make it read a garbage frame length. Raises unless a Dask scheduler answers."""
     import asyncio
+    import socket
 
     from distributed.comm import connect
+    from distributed.comm.addressing import get_address_host_port
+
+    try:
+        host, port = get_address_host_port(address)
+    except ValueError:
+        host = None   # not a TCP address: Dask's own connect tells
+    if host is not None:   # a refused port fails now, not after Dask's retries until the limit
+        socket.create_connection((host, port), timeout=timeout_s).close()
 
     async def probe():
         comm = await connect(address, timeout=timeout_s)
