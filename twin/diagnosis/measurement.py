@@ -192,20 +192,25 @@ def hold_phase(y: np.ndarray, hold: int) -> int:
     return int(np.argmax(counts))
 
 
-def check_filter(channel: str, extra: dict, where: str = "recording") -> None:
-    """A channel's documented filter time constant (``speed_filter_s``, ``torque_filter_s``), if
-    any: finite, 0 to MAX_FILTER_S."""
-    kind = "speed" if channel.endswith("_rpm") else "torque"
-    text = extra.get(f"{kind}_filter_s")
+def _metadata_time(extra: dict, key: str, where: str, what: str) -> float | None:
+    """A documented time of the sensor chain (``extra[key]``), if any: finite, 0 to MAX_FILTER_S."""
+    text = extra.get(key)
     if text is None:
-        return
+        return None
     try:
         v = float(text)
     except ValueError:
         v = float("nan")
     if not (math.isfinite(v) and 0 <= v <= MAX_FILTER_S):
-        raise TwinInputError(where, f"metadata {kind}_filter_s", f"expected a time constant in s, 0 to {MAX_FILTER_S:g}, "
-                             f"got {text!r}")
+        raise TwinInputError(where, f"metadata {key}", f"expected {what} in s, 0 to {MAX_FILTER_S:g}, got {text!r}")
+    return v
+
+
+def check_filter(channel: str, extra: dict, where: str = "recording") -> None:
+    """A channel's documented filter time constant (``speed_filter_s``, ``torque_filter_s``), if
+    any: finite, 0 to MAX_FILTER_S."""
+    kind = "speed" if channel.endswith("_rpm") else "torque"
+    _metadata_time(extra, f"{kind}_filter_s", where, "a time constant")
 
 
 def sampling_for(channel: str, extra: dict, y: np.ndarray, sample_period_s: float, where: str = "recording") -> Sampling:
@@ -214,17 +219,9 @@ def sampling_for(channel: str, extra: dict, y: np.ndarray, sample_period_s: floa
     kind = "speed" if channel.endswith("_rpm") else "torque"
     values = {}
     for key in ("average_s", "hold_s"):
-        text = extra.get(f"{kind}_{key}")
-        if text is None:
-            continue
-        try:
-            v = float(text)
-        except ValueError:
-            v = float("nan")
-        if not (math.isfinite(v) and 0 <= v <= MAX_FILTER_S):
-            raise TwinInputError(where, f"metadata {kind}_{key}", f"expected a time in s, 0 to {MAX_FILTER_S:g}, "
-                                 f"got {text!r}")
-        values[key] = v
+        v = _metadata_time(extra, f"{kind}_{key}", where, "a time")
+        if v is not None:
+            values[key] = v
     hold = max(1, int(round(values.get("hold_s", 0.0) / sample_period_s)))
     return Sampling(average_s=values.get("average_s", 0.0), hold_samples=hold, hold_phase=hold_phase(y, hold))
 
