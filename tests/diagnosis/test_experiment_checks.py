@@ -57,6 +57,7 @@ def test_a_documented_speed_loop_is_the_twins(tmp_path, scenario):
     ({"extra": {"speed_latency_s": "5"}}, "metadata speed_latency_s"),   # longer than the recording
     ({"duration_s": 0.5}, "time_s"),                                # longer than the scenario's 0.3 s
     ({"start_rpm": 0.0}, "column input_speed_rpm"),                 # at rest, the scenario is steady
+    ({"start_rpm": -269.0}, "metadata set_speed_rpm"),              # the set speed's sign is not the input's
     ({"extra": {"controller_rate_hz": "0"}}, "metadata controller_rate_hz"),
     ({"extra": {"controller_rate_hz": "1e3x"}}, "metadata controller_rate_hz"),
     ({"extra": {"controller_rate_hz": "700"}}, "metadata controller_rate_hz"),   # 1/700 s is no whole step count

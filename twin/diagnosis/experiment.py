@@ -139,6 +139,10 @@ def check_metadata(scenario: Scenario, rec: Recording, where: str) -> None:
     set_rpm = meta.set_speed_rpm
     expected = 0.0 if spec.start == "rest" else set_rpm
     tol = max(START_RTOL * abs(set_rpm), START_MIN_RPM)
+    if spec.start != "rest" and abs(start_rpm + set_rpm) <= tol < abs(start_rpm - set_rpm):
+        raise TwinInputError(where, "metadata set_speed_rpm", f"the set speed {set_rpm:g} rpm is of the opposite sign "
+                             f"to the recording's speed at its start ({start_rpm:.4g} rpm); expected a set speed "
+                             "of the sign the input turns with")
     if abs(start_rpm - expected) > tol:
         state = "at rest" if spec.start == "rest" else f"in steady gear at the set speed {set_rpm:g} rpm"
         other = "steady" if spec.start == "rest" else "rest"
