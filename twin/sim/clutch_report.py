@@ -145,6 +145,32 @@ def energy_check(bank: ClutchBank, qvel: np.ndarray, f_applied: np.ndarray, M: n
     }
 
 
+def drive_limit_check(actual: np.ndarray, motor: np.ndarray, clutch: np.ndarray, coef: np.ndarray,
+                      torque_range: tuple[float, float], speed: np.ndarray, h: float, names: list[str]) -> dict:
+    """Whether MuJoCo's clamp of the drive joint's total actuator torque (its ``actuatorfrcrange``,
+    the motor's torque limit) took anything from a slipping clutch's torque on that joint: it
+    clamps the sum of every actuator on the joint, a clutch's too where the clutch acts on the
+    input member, and a clutch's reaction cut there is no longer equal and opposite (energy is
+    made or lost). ``actual`` (N,): MuJoCo's actuator torque on the drive joint each step;
+    ``motor`` (N,): the drive's own actuators, unclamped; ``clutch`` (N, nc) the clutch actuators'
+    torques and ``coef`` (nc,) their slip tendons' coefficients on the drive joint; ``speed``
+    (N+1,) the drive joint's speed (the work the cut torque did: energy the clamp made, or took)."""
+    lo, hi = torque_range
+    on_drive = clutch @ coef if clutch.size else np.zeros(len(actual))
+    intended = np.clip(motor, lo, hi) + on_drive
+    cut = actual - intended
+    tol = 1e-9 * max(1.0, abs(lo), abs(hi), float(np.max(np.abs(on_drive), initial=0.0)))
+    bad = np.flatnonzero(np.abs(cut) > tol)
+    out = {"ok": not bad.size, "steps": int(bad.size), "max_cut_Nm": float(np.max(np.abs(cut), initial=0.0)),
+           "clutches_on_drive": [names[i] for i in np.flatnonzero(coef != 0)], "clutches_cut": []}
+    if bad.size:
+        out["clutches_cut"] = [names[i] for i in np.flatnonzero((coef != 0) & np.any(clutch[bad] != 0, axis=0))]
+        k = int(bad[np.argmax(np.abs(cut[bad]))])
+        out.update(first_s=float(bad[0] * h), worst_s=float(k * h),
+                   work_J=float(np.sum(cut * (speed[:-1] + speed[1:]) / 2) * h))
+    return out
+
+
 def run_warnings(events: dict[str, list[dict]], energy: dict, duration_s: float) -> list[str]:
     """One line for each engagement that never locked or broke away, and for a failed energy check."""
     lines = []
@@ -175,5 +201,11 @@ def run_warnings(events: dict[str, list[dict]], energy: dict, duration_s: float)
         if not fr["ok"]:
             parts.append(f"the friction of {fr['worst']['clutch']} did {fr['worst']['work_J']:.4g} J of positive "
                          f"work in the step at {fr['worst']['t_s']:.6g} s")
+        dl = energy.get("drive_limit", {"ok": True})
+        if not dl["ok"]:
+            parts.append(f"the drive's torque limit cut up to {dl['max_cut_Nm']:.4g} N m from the torque of "
+                         f"{', '.join(dl['clutches_cut'])} on the input in {dl['steps']} step(s) from "
+                         f"{dl['first_s']:.6g} s, doing {dl['work_J']:.4g} J of work (MuJoCo clamps the input joint's "
+                         "total actuator torque: the clutch's reaction is not equal and opposite there)")
         lines.append("ENERGY CHECK FAILED: " + "; ".join(parts) + " (summary.json: energy_check)")
     return lines

@@ -34,7 +34,7 @@ from twin.model.mjcf import ModelMods, build_xml, drive_joint, load_joint
 from twin.model.mjcompat import full_mass_matrix
 from twin.model.reduced import ReducedModel, build_reduced
 from twin.progress import progress_of
-from twin.sim.clutch_report import clutch_events, energy_check, run_warnings
+from twin.sim.clutch_report import clutch_events, drive_limit_check, energy_check, run_warnings
 from twin.sim.clutches import ClutchBank
 from twin.sim.control import SampledPI
 from twin.sim.drive import SpeedSync, road_load, shaft_positions
@@ -408,6 +408,12 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path, lean_steps) ->
             task.update(h * (k + 1 - reported))
             reported = k + 1
 
+    lo, hi = ctrl.torque_range
+    own = act_force[:, plant.act_p] + act_force[:, plant.act_i] + act_force[:, plant.act_drive]
+    on_drive = np.array([float(np.sum(bank.slip_coefs[i][bank.slip_dofs[i] == plant.drive_dof]))
+                         for i in range(len(layout.clutches))])
+    drive_limit = drive_limit_check(frc_act[:, plant.drive_dof].copy(), own, act_force[:, plant.act_clutch], on_drive,
+                                    (lo, hi), qvel_all[:, plant.drive_dof], h, bank.names)
     dof = plant.dof
     every = np.array_equal(dof, np.arange(nv))   # the reduced coordinates are all of MuJoCo's dofs, in order
     qvel = qvel_all if every else qvel_all[:, dof]
@@ -415,8 +421,7 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path, lean_steps) ->
     f_all += frc_pas
     f_all += frc_app
     f_applied = f_all if every else f_all[:, dof]
-    lo, hi = ctrl.torque_range
-    motor = np.clip(act_force[:, plant.act_p] + act_force[:, plant.act_i] + act_force[:, plant.act_drive], lo, hi)
+    motor = np.clip(own, lo, hi)
     load = act_force[:, plant.act_load]
     shaft_torque, shaft_twist = {}, {}
     for i, sh in enumerate(layout.shafts):
@@ -432,6 +437,9 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path, lean_steps) ->
         slip[:, i] = np.einsum("ij,j->i", qvel, np.asarray(reduced.clutch_row(c.name), dtype=float))
     events = clutch_events(bank, slip, slip_torque, lock_all, n_steps)
     energy = energy_check(bank, qvel_all, f_all, full_mass_matrix(model, d), slip, slip_torque)
+    energy["drive_limit"] = drive_limit
+    if not drive_limit["ok"]:
+        energy["status"] = "fail"
 
     return RunResult(spec, reduced, model, t, qvel, f_applied, motor, load, clutch,
                      qvel_all[:, plant.drive_dof].copy(), qvel_all[:, plant.load_dof].copy(),

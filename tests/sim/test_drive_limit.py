@@ -1,0 +1,50 @@
+"""The drive's torque limit is MuJoCo's clamp of the drive joint's total actuator torque
+(``actuatorfrcrange``). Where a clutch acts on the input member its torque is in that total, and
+a clamp that cuts it breaks action and reaction: the clutch's torque on the other member is whole,
+its reaction on the input is not, and the cut does work. That is never silent: the run's energy
+check fails with a line saying so (twin.sim.clutch_report.drive_limit_check)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twin.io.scenario import load_scenario
+from twin.sim.clutch_report import drive_limit_check
+from twin.sim.run import run
+
+
+def test_the_check_cuts_only_what_the_clamp_takes_from_a_clutch():
+    # limit +-10 N m; the motor alone at 4, 12 (clamped to 10: its own limit, no cut) and 4 with a
+    # clutch pushing -20 on the input through coefficient -1 (total 24, clamped to 10: 14 cut)
+    motor = np.array([4.0, 12.0, 4.0])
+    clutch = np.array([[0.0], [0.0], [-20.0]])
+    coef = np.array([-1.0])
+    actual = np.clip(motor + clutch @ coef, -10.0, 10.0)      # what MuJoCo's joint clamp gives
+    speed = np.array([1.0, 1.0, 1.0, 3.0])
+    out = drive_limit_check(actual, motor, clutch, coef, (-10.0, 10.0), speed, 0.001, ["C"])
+    assert not out["ok"] and out["steps"] == 1 and out["max_cut_Nm"] == pytest.approx(14.0)
+    assert out["first_s"] == pytest.approx(0.002) and out["clutches_cut"] == ["C"]
+    # the cut torque (-14 N m) times the mean speed over the step (2 rad/s) times h: -0.028 J
+    assert out["work_J"] == pytest.approx(-14.0 * 2.0 * 0.001)
+    assert drive_limit_check(np.clip(motor, -10, 10), motor, np.zeros((3, 1)), coef, (-10.0, 10.0), speed, 0.001,
+                             ["C"])["ok"]
+
+
+def test_a_clutch_on_the_input_cut_by_the_drive_limit_fails_the_energy_check():
+    # ravigneaux_upshifts: C_dir (input to carrier) engages at 0.8 s with 250 N m of capacity while
+    # the motor's limit is 200 N m: the clamp takes 36.25 N m of C_dir's reaction for 50 steps
+    result = run(load_scenario("ravigneaux_upshifts").spec)
+    dl = result.energy_check["drive_limit"]
+    assert result.energy_check["status"] == "fail" and not dl["ok"] and dl["clutches_cut"] == ["C_dir"]
+    assert dl["first_s"] == pytest.approx(0.8, abs=1e-9) and dl["max_cut_Nm"] == pytest.approx(36.25, abs=0.01)
+    (line,) = [w for w in result.warnings if w.startswith("ENERGY CHECK FAILED")]
+    assert "the drive's torque limit cut up to 36.25 N m from the torque of C_dir on the input" in line
+
+
+@pytest.mark.parametrize("name", ["paper_upshift", "modular_full_sequence"])
+def test_runs_the_limit_does_not_cut_pass(name):
+    # the underdrive's clutches hold rings, not the input; the modular's C_u acts on the input but
+    # its 60 N m stays inside the limit with the motor's torque
+    dl = run(load_scenario(name).spec).energy_check["drive_limit"]
+    assert dl["ok"] and dl["steps"] == 0 and dl["max_cut_Nm"] <= 1e-9
