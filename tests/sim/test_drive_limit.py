@@ -1,8 +1,12 @@
-"""The drive's torque limit is MuJoCo's clamp of the drive joint's total actuator torque
+"""Physics the twin cannot keep is said, never silent (twin.sim.clutch_report, twin.sim.run).
+
+The drive's torque limit is MuJoCo's clamp of the drive joint's total actuator torque
 (``actuatorfrcrange``). Where a clutch acts on the input member its torque is in that total, and
 a clamp that cuts it breaks action and reaction: the clutch's torque on the other member is whole,
-its reaction on the input is not, and the cut does work. That is never silent: the run's energy
-check fails with a line saying so (twin.sim.clutch_report.drive_limit_check)."""
+its reaction on the input is not, and the cut does work. The run's energy check then fails with a
+line saying so (``drive_limit_check``). Also warned: a steady start the drive cannot hold, and a
+friction clutch that an impulsive lock lets hold more than its capacity.
+"""
 
 from __future__ import annotations
 
@@ -48,3 +52,31 @@ def test_runs_the_limit_does_not_cut_pass(name):
     # its 60 N m stays inside the limit with the motor's torque
     dl = run(load_scenario(name).spec).energy_check["drive_limit"]
     assert dl["ok"] and dl["steps"] == 0 and dl["max_cut_Nm"] <= 1e-9
+
+
+def test_a_steady_start_the_drive_cannot_hold_is_warned():
+    # bench_base under 50 N m: holding 269 rpm in gear 1 asks more of the drive than its 10 N m, so
+    # the run starts saturated and its "steady" start is not steady
+    from dataclasses import replace
+
+    spec = load_scenario("bench_base").spec
+    warned = run(replace(spec, load_torque_Nm=50.0)).warnings
+    assert any(w.startswith("start = 'steady': holding the set speed in gear1 needs") and "outside its range -10 "
+               "to 10 N m" in w for w in warned), warned
+    assert not any(w.startswith("start = 'steady'") for w in run(spec).warnings)
+
+
+def test_impulsive_locks_that_hold_more_than_a_capacity_are_warned():
+    # an event interval makes every friction clutch's lock ideal (twin.sim.clutches: not breakable):
+    # from rest C_ru1 then holds the 23.18 N m of the run-up against its 6 N m, which is said
+    from dataclasses import replace
+
+    spec = load_scenario("paper_upshift").spec
+    result = run(replace(spec, impulsive_interval_s=0.01))
+    (event,) = result.clutch_events["C_ru1"]
+    assert event["held_over_capacity_Nm"] == pytest.approx(event["peak_holding_Nm"] - 6.0)
+    assert event["peak_holding_Nm"] > 23
+    warned = result.warnings
+    assert any(w.startswith("C_ru1 (closed from the start) held up to 23.18 N m") for w in warned), warned
+    # a breakable clutch never holds more than its capacity, and says nothing of the kind
+    assert all(e["held_over_capacity_Nm"] == 0.0 for engs in run(spec).clutch_events.values() for e in engs)

@@ -63,6 +63,11 @@ def clutch_events(bank: ClutchBank, slip: np.ndarray, torque: np.ndarray, lock: 
         last_locked = bool(spans) and spans[-1][2] == LOCKED
         at_end = last_locked if eng.k_release is None else None
         status = "broke_away" if eng.breakaways else ("locked" if locks else "never_locked")
+        # a friction clutch held as an ideal lock only because the run's locks are impulsive (an event
+        # interval, spec.impulsive_interval_s): what it held beyond its capacity is said, not hidden
+        rated = bank.spec.static_ratio * bank.cap0[i]
+        over = (peak_hold - rated if eng.kind == "friction" and bank.spec.clutch_model == "friction"
+                and not bank.breakable[i] and peak_hold > rated * (1 + 1e-9) else 0.0)
         out[eng.clutch].append({
             "engagement": eng.kind,
             "command_s": eng.command_s,
@@ -79,6 +84,7 @@ def clutch_events(bank: ClutchBank, slip: np.ndarray, torque: np.ndarray, lock: 
             "peak_holding_Nm": peak_hold,
             "static_capacity_Nm": bank.spec.static_ratio * bank.cap0[i] if bank.breakable[i] else None,
             "late_overload_Nm": eng.late_overload_Nm,
+            "held_over_capacity_Nm": over,
             "status": status,
             "locked_last": last_locked,
         })
@@ -193,6 +199,13 @@ def run_warnings(events: dict[str, list[dict]], energy: dict, duration_s: float)
                 lines.append(f"{clutch} ({when}) broke away at {times[0]:.6g} s{more}: its holding torque exceeded "
                              f"its static capacity of {cap:.4g} N m{late}; {state}; peak slip "
                              f"{e['peak_slip_rpm']:.4g} rpm, slip energy {e['slip_energy_J']:.4g} J")
+    for clutch, engs in events.items():
+        for e in engs:
+            if e.get("held_over_capacity_Nm", 0.0) > 0:
+                when = "closed from the start" if e["command_s"] is None else f"commanded at {e['command_s']:g} s"
+                lines.append(f"{clutch} ({when}) held up to {e['peak_holding_Nm']:.4g} N m, "
+                             f"{e['held_over_capacity_Nm']:.4g} N m over its static capacity: with impulsive locks (an "
+                             "event interval) every friction clutch's lock is ideal and holds any torque")
     if energy.get("status") == "fail":
         bad = [x for x in energy["locks"] if not x["ok"]]
         parts = [f"the lock of {x['clutch']} at {x['t_s']:.6g} s gained {x['gain_J']:.4g} J (tolerance "

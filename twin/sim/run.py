@@ -220,8 +220,14 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path, lean_steps) ->
         plant.disable_pi()
     road = road_load(spec, model)
     torque0 = 0.0
+    start_warnings = []
     if spec.start == "steady":
         v0, torque0, f_rest = _steady(reduced, spec)
+        lo, hi = ctrl.torque_range
+        if spec.open_loop_torque is None and not lo <= torque0 <= hi:
+            start_warnings.append(f"start = 'steady': holding the set speed in {spec.initial_gear} needs "
+                                  f"{torque0:.4g} N m of the drive, outside its range {lo:g} to {hi:g} N m; the run "
+                                  "starts saturated and cannot hold the set speed")
         if spec.start_torque_Nm is not None:   # an open-loop drive's own torque at the start (not the steady one)
             torque0 = spec.start_torque_Nm
         q0 = shaft_positions(reduced, spec, v0, torque0, f_rest)
@@ -444,7 +450,7 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path, lean_steps) ->
     return RunResult(spec, reduced, model, t, qvel, f_applied, motor, load, clutch,
                      qvel_all[:, plant.drive_dof].copy(), qvel_all[:, plant.load_dof].copy(),
                      segments, records, event_log, clutch_events=events, energy_check=energy,
-                     warnings=run_warnings(events, energy, spec.duration_s),
+                     warnings=start_warnings + run_warnings(events, energy, spec.duration_s),
                      road_load_torque=None if road is None else act_force[:, road.act].copy(),
                      shaft_torque=shaft_torque, shaft_twist=shaft_twist,
                      drive_sync=[] if sync is None else [tuple(sp) for sp in sync.spans],
