@@ -80,3 +80,37 @@ def test_impulsive_locks_that_hold_more_than_a_capacity_are_warned():
     assert any(w.startswith("C_ru1 (closed from the start) held up to 23.18 N m") for w in warned), warned
     # a breakable clutch never holds more than its capacity, and says nothing of the kind
     assert all(e["held_over_capacity_Nm"] == 0.0 for engs in run(spec).clutch_events.values() for e in engs)
+
+
+def test_under_a_capacity_profile_the_capacity_reported_is_the_profiles(tmp_path):
+    # C_ru1 engages on a profile 0 -> 8 -> 0 N m over 0.2 s after a downshift at 1 s: it locks, and
+    # breaks away as its capacity falls under what it holds. The capacity said at the break-away and
+    # beside the peak holding torque is the profile's at that step, not the 6 N m parameter
+    (tmp_path / "p.toml").write_text('''name = "profile_falls"
+model = "underdrive"
+[run]
+duration_s = 2.0
+initial_gear = "gear2"
+start = "steady"
+[controller]
+set_speed_rpm = 269.0
+[load]
+torque_Nm = 2.26
+[clutch]
+model = "friction"
+[[shifts]]
+t_s = 1.0
+to = "gear1"
+[[shifts.capacity]]
+clutch = "C_ru1"
+t_s = [0.0, 0.05, 0.2]
+capacity_Nm = [0.0, 8.0, 0.0]
+''')
+    result = run(load_scenario(tmp_path / "p.toml").spec)
+    (event,) = result.clutch_events["C_ru1"]
+    t_b = event["breakaway_s"][0]
+    profile = float(np.interp(t_b, [1.0, 1.05, 1.2], [0.0, 8.0, 0.0]))
+    assert event["static_capacity_at_breakaway_Nm"] == pytest.approx(profile, rel=1e-9) and profile < 6.0
+    assert event["peak_holding_Nm"] <= event["static_capacity_Nm"] * (1 + 1e-9)
+    (line,) = [w for w in result.warnings if w.startswith("C_ru1 (commanded at 1 s) broke away")]
+    assert f"its static capacity of {profile:.4g} N m" in line

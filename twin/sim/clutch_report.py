@@ -50,22 +50,28 @@ def clutch_events(bank: ClutchBank, slip: np.ndarray, torque: np.ndarray, lock: 
         i = bank.names.index(eng.clutch)
         k_end = eng.k_release if eng.k_release is not None else n_steps
         spans = _spans(eng, k_end)
-        peak_slip, energy, peak_hold = 0.0, 0.0, 0.0
+        peak_slip, energy, peak_hold, k_hold = 0.0, 0.0, 0.0, eng.k_start
         for k0, k1, mode in spans:
             if mode in (SLIPPING, WAITING):
                 peak_slip = max(peak_slip, float(np.abs(slip[k0:k1 + 1, i]).max()))
             if mode == SLIPPING:
                 s = slip[k0:k1 + 1, i]
                 energy -= float(np.sum(torque[k0:k1, i] * (s[:-1] + s[1:]) / 2) * h)
-            if mode == LOCKED:
-                peak_hold = max(peak_hold, float(np.abs(lock[k0:k1, i]).max()))
+            if mode == LOCKED and k1 > k0:
+                j = int(np.argmax(np.abs(lock[k0:k1, i])))
+                if abs(lock[k0 + j, i]) > peak_hold:
+                    peak_hold, k_hold = float(abs(lock[k0 + j, i])), k0 + j
         locks = eng.locks
         last_locked = bool(spans) and spans[-1][2] == LOCKED
         at_end = last_locked if eng.k_release is None else None
         status = "broke_away" if eng.breakaways else ("locked" if locks else "never_locked")
         # a friction clutch held as an ideal lock only because the run's locks are impulsive (an event
         # interval, spec.impulsive_interval_s): what it held beyond its capacity is said, not hidden
-        rated = bank.spec.static_ratio * bank.cap0[i]
+        def rated_at(k):   # the static capacity at step k: of the shift's profile where the clutch follows one
+            cap = bank.cap0[i] if eng.profile is None else float(np.interp(k * h, eng.profile[0], eng.profile[1]))
+            return bank.spec.static_ratio * cap
+
+        rated = rated_at(k_hold)
         over = (peak_hold - rated if eng.kind == "friction" and bank.spec.clutch_model == "friction"
                 and not bank.breakable[i] and peak_hold > rated * (1 + 1e-9) else 0.0)
         out[eng.clutch].append({
@@ -82,7 +88,8 @@ def clutch_events(bank: ClutchBank, slip: np.ndarray, torque: np.ndarray, lock: 
             "peak_slip_rpm": peak_slip * RPM_PER_RAD_S,
             "slip_energy_J": energy,
             "peak_holding_Nm": peak_hold,
-            "static_capacity_Nm": bank.spec.static_ratio * bank.cap0[i] if bank.breakable[i] else None,
+            "static_capacity_Nm": rated if bank.breakable[i] else None,   # at the peak holding torque's step
+            "static_capacity_at_breakaway_Nm": rated_at(eng.breakaways[0]) if eng.breakaways else None,
             "late_overload_Nm": eng.late_overload_Nm,
             "held_over_capacity_Nm": over,
             "status": status,
@@ -192,7 +199,7 @@ def run_warnings(events: dict[str, list[dict]], energy: dict, duration_s: float)
             elif e["status"] == "broke_away":
                 times = e["breakaway_s"]
                 more = f" and {len(times) - 1} more time(s)" if len(times) > 1 else ""
-                cap = e["static_capacity_Nm"]
+                cap = e["static_capacity_at_breakaway_Nm"]
                 late = f", {e['late_overload_Nm']:.3g} N m over it for one step" if e["late_overload_Nm"] > 0 else ""
                 after = [t for t in e["lock_times_s"] if t > times[-1]]
                 state = f"locked again at {after[0]:.6g} s" if e["locked_last"] and after else f"slipping at {until}"

@@ -64,6 +64,7 @@ class Engagement:
     ramp_command_s: float | None = None    # the shift that ramps it down
     k_release: int | None = None
     late_overload_Nm: float = 0.0         # a lock force over capacity in an unwatched step (then released)
+    profile: tuple | None = None           # (times, capacities) of a shift's capacity profile it follows
 
     @property
     def locks(self) -> list[int]:
@@ -256,6 +257,7 @@ class ClutchBank:
                 self.profile[i] = (cmd.t_s + np.asarray(prof.t_s), np.asarray(prof.capacity_Nm, dtype=float))
                 self.offramp.add(i)
                 self.current[i].ramp_command_s = cmd.t_s
+                self.current[i].profile = self.profile[i]
                 if self.mode[i] == LOCKED:
                     ramped.add(i)
                     self.watched.add(i)
@@ -273,6 +275,7 @@ class ClutchBank:
                                                          np.asarray(prof.capacity_Nm, dtype=float))
             self.shift_of[i] = rec
             self._begin(i, cmd.t_s, k)
+            self.current[i].profile = self.profile[i]
             if self.spec.engage_delay_s > 0:
                 self.pending.setdefault(k + self.delay_steps, []).append((i, rec))
             else:
