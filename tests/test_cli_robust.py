@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -209,7 +210,10 @@ def test_a_fault_leaves_the_forced_folder_as_it_was_and_mujoco_quiet(tmp_path, i
     assert main(["run", "singular.toml", "--out", str(out), "--force"]) == 3
     err = capfd.readouterr().err        # file descriptor 2: MuJoCo's own printing would land here
     assert len(err.strip().splitlines()) == 1, err
-    assert err.startswith("twin: run stopped: MuJoCo warning mjWARN_INERTIA at t = 0.000000 s"), err
+    # which of MuJoCo's warnings the singular train raises first is the release's: 4.x finds the
+    # inertia bad, 3.3 the acceleration it gives (mjWARN_BADQACC, naming the member)
+    assert re.match(r"twin: run stopped: MuJoCo warning (mjWARN_INERTIA|mjWARN_BADQACC in sun) at t = 0\.000000 s",
+                    err), err
     assert _tree(out) == before
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 

@@ -1,7 +1,7 @@
 <mujoco model="amt_truck">
   <!-- Medium-duty truck driveline: diesel engine, dry clutch, six-speed countershaft AMT with synchronisers (Eaton EA(B)O-6106A ratios), propshaft, final drive 4.10, halfshafts, 14 t.
        Generated from layout.toml by `python -m twin model amt_truck --write`; do not edit by hand.
-       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.2 (tested on 4.0). -->
+       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.3.1 (tested on 4.0). -->
   <compiler angle="radian" autolimits="true"/>
   <!-- Gravity is off: every hinge is about z, so it would do nothing but load the solver.
        Euler with eulerdamp off integrates bearing damping explicitly, so the discrete momentum
@@ -26,7 +26,7 @@
   <worldbody>
     <body name="engine">
       <!-- engine: hinge about the common axis; c_engine = 0.2 N m s/rad -->
-      <joint name="engine" damping="0.2" actuatorfrcrange="-200 600"/>
+      <joint name="engine" damping="0.2"/>
       <!-- flywheel: axial inertia I_engine = 1.5 kg m^2; mass and transverse inertia of a solid disk of radius r_flywheel (they never move a hinge about z) -->
       <body name="flywheel" pos="0 0 0">
         <inertial pos="0 0 0" mass="61.98347107" diaginertia="0.8125 0.8125 1.5"/>
@@ -243,6 +243,13 @@
       <joint joint="axle" coef="1"/>
       <joint joint="wheels" coef="-1"/>
     </fixed>
+    <!-- drive_motor: the drive joint engine itself, the path of the drive's actuators alone. Its
+         actuatorfrcrange clamps their sum to the motor's torque limit, -200 to 600 N m; a clutch
+         acting on the same joint through its slip tendon is outside that clamp, so its torque and its
+         reaction stay equal and opposite. -->
+    <fixed name="drive_motor" actuatorfrclimited="true" actuatorfrcrange="-200 600">
+      <joint joint="engine" coef="1"/>
+    </fixed>
   </tendon>
 
   <equality>
@@ -287,11 +294,11 @@
     <!-- Drive motor on engine: a PI speed controller built from two actuators, both with the set
          speed (rad/s) as control. motor_p: kv (w_set - w); motor_i integrates w_set into its activation
          (a reference angle) and pushes kp (reference - angle) = Ki * integral of the speed error.
-         The joint's actuatorfrcrange clamps their sum to the motor's torque limit. -->
-    <velocity name="motor_p" joint="engine" kv="20"/>
-    <intvelocity name="motor_i" joint="engine" kp="100" actrange="-1e9 1e9"/>
+         They act on the tendon drive_motor, whose actuatorfrcrange clamps their sum to the motor's torque limit. -->
+    <velocity name="motor_p" tendon="drive_motor" kv="20"/>
+    <intvelocity name="motor_i" tendon="drive_motor" kp="100" actrange="-1e9 1e9"/>
     <!-- Open-loop drive torque (N m), used instead of the PI when a run replays a recorded torque. -->
-    <motor name="drive_torque" joint="engine"/>
+    <motor name="drive_torque" tendon="drive_motor"/>
     <!-- Load motor on wheels: its control is the torque it applies (N m; negative brakes), less
          0 N m s/rad times the output speed. -->
     <general name="load" joint="wheels" gainprm="1" biastype="affine" biasprm="0 0 -0"/>

@@ -1,7 +1,7 @@
 <mujoco model="ev_two_speed_vehicle">
   <!-- Two-speed EV countershaft gearbox with dog clutches in a 2.3 t car: halfshafts, wheels and road load.
        Generated from layout.toml by `python -m twin model ev_two_speed_vehicle --write`; do not edit by hand.
-       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.2 (tested on 4.0). -->
+       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.3.1 (tested on 4.0). -->
   <compiler angle="radian" autolimits="true"/>
   <!-- Gravity is off: every hinge is about z, so it would do nothing but load the solver.
        Euler with eulerdamp off integrates bearing damping explicitly, so the discrete momentum
@@ -26,7 +26,7 @@
   <worldbody>
     <body name="motor">
       <!-- motor: hinge about the common axis; c_motor = 0.001 N m s/rad -->
-      <joint name="motor" damping="0.001" actuatorfrcrange="-300 300"/>
+      <joint name="motor" damping="0.001"/>
       <!-- rotor: axial inertia I_rotor = 0.05 kg m^2; mass and transverse inertia of a solid disk of radius r_rotor (they never move a hinge about z) -->
       <body name="rotor" pos="0 0 0">
         <inertial pos="0 0 0" mass="15.625" diaginertia="0.02708333333 0.02708333333 0.05"/>
@@ -130,6 +130,13 @@
       <joint joint="diff" coef="1"/>
       <joint joint="wheels" coef="-1"/>
     </fixed>
+    <!-- drive_motor: the drive joint motor itself, the path of the drive's actuators alone. Its
+         actuatorfrcrange clamps their sum to the motor's torque limit, -300 to 300 N m; a clutch
+         acting on the same joint through its slip tendon is outside that clamp, so its torque and its
+         reaction stay equal and opposite. -->
+    <fixed name="drive_motor" actuatorfrclimited="true" actuatorfrcrange="-300 300">
+      <joint joint="motor" coef="1"/>
+    </fixed>
   </tendon>
 
   <equality>
@@ -150,11 +157,11 @@
     <!-- Drive motor on motor: a PI speed controller built from two actuators, both with the set
          speed (rad/s) as control. motor_p: kv (w_set - w); motor_i integrates w_set into its activation
          (a reference angle) and pushes kp (reference - angle) = Ki * integral of the speed error.
-         The joint's actuatorfrcrange clamps their sum to the motor's torque limit. -->
-    <velocity name="motor_p" joint="motor" kv="5"/>
-    <intvelocity name="motor_i" joint="motor" kp="120" actrange="-1e9 1e9"/>
+         They act on the tendon drive_motor, whose actuatorfrcrange clamps their sum to the motor's torque limit. -->
+    <velocity name="motor_p" tendon="drive_motor" kv="5"/>
+    <intvelocity name="motor_i" tendon="drive_motor" kp="120" actrange="-1e9 1e9"/>
     <!-- Open-loop drive torque (N m), used instead of the PI when a run replays a recorded torque. -->
-    <motor name="drive_torque" joint="motor"/>
+    <motor name="drive_torque" tendon="drive_motor"/>
     <!-- Load motor on wheels: its control is the torque it applies (N m; negative brakes), less
          0 N m s/rad times the output speed. -->
     <general name="load" joint="wheels" gainprm="1" biastype="affine" biasprm="0 0 -0"/>

@@ -1,7 +1,7 @@
 <mujoco model="modular">
   <!-- Modular transmission, paper Figs. 2-4: two underdrive and two overdrive simple planetary sets on a common carrier.
        Generated from layout.toml by `python -m twin model modular --write`; do not edit by hand.
-       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.2 (tested on 4.0). -->
+       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.3.1 (tested on 4.0). -->
   <compiler angle="radian" autolimits="true"/>
   <!-- Gravity is off: every hinge is about z, so it would do nothing but load the solver.
        Euler with eulerdamp off integrates bearing damping explicitly, so the discrete momentum
@@ -26,7 +26,7 @@
   <worldbody>
     <body name="sun_u">
       <!-- sun_u: hinge about the common axis; c_s = 0.0001 N m s/rad -->
-      <joint name="sun_u" damping="0.0001" actuatorfrcrange="-80 80"/>
+      <joint name="sun_u" damping="0.0001"/>
       <!-- sun1: axial inertia I_s1 = 9.614e-05 kg m^2; mass and transverse inertia of a solid disk of radius r_s1 (they never move a hinge about z) -->
       <body name="sun1" pos="0 0 0">
         <inertial pos="0 0 0" mass="0.3366187567" diaginertia="5.207583333e-05 5.207583333e-05 9.614e-05"/>
@@ -392,6 +392,13 @@
       <joint joint="carrier" coef="1"/>
       <joint joint="sun_o" coef="-1"/>
     </fixed>
+    <!-- drive_motor: the drive joint sun_u itself, the path of the drive's actuators alone. Its
+         actuatorfrcrange clamps their sum to the motor's torque limit, -80 to 80 N m; a clutch
+         acting on the same joint through its slip tendon is outside that clamp, so its torque and its
+         reaction stay equal and opposite. -->
+    <fixed name="drive_motor" actuatorfrclimited="true" actuatorfrcrange="-80 80">
+      <joint joint="sun_u" coef="1"/>
+    </fixed>
   </tendon>
 
   <equality>
@@ -449,11 +456,11 @@
     <!-- Drive motor on sun_u: a PI speed controller built from two actuators, both with the set
          speed (rad/s) as control. motor_p: kv (w_set - w); motor_i integrates w_set into its activation
          (a reference angle) and pushes kp (reference - angle) = Ki * integral of the speed error.
-         The joint's actuatorfrcrange clamps their sum to the motor's torque limit. -->
-    <velocity name="motor_p" joint="sun_u" kv="6"/>
-    <intvelocity name="motor_i" joint="sun_u" kp="60" actrange="-1e9 1e9"/>
+         They act on the tendon drive_motor, whose actuatorfrcrange clamps their sum to the motor's torque limit. -->
+    <velocity name="motor_p" tendon="drive_motor" kv="6"/>
+    <intvelocity name="motor_i" tendon="drive_motor" kp="60" actrange="-1e9 1e9"/>
     <!-- Open-loop drive torque (N m), used instead of the PI when a run replays a recorded torque. -->
-    <motor name="drive_torque" joint="sun_u"/>
+    <motor name="drive_torque" tendon="drive_motor"/>
     <!-- Load motor on sun_o: its control is the torque it applies (N m; negative brakes), less
          0 N m s/rad times the output speed. -->
     <general name="load" joint="sun_o" gainprm="1" biastype="affine" biasprm="0 0 -0"/>

@@ -1,7 +1,7 @@
 <mujoco model="ravigneaux_aod">
   <!-- Ford AOD Ravigneaux gear train (ATRA TSB 89-30 tooth counts), four forward gears and reverse.
        Generated from layout.toml by `python -m twin model ravigneaux_aod --write`; do not edit by hand.
-       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.2 (tested on 4.0). -->
+       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.3.1 (tested on 4.0). -->
   <compiler angle="radian" autolimits="true"/>
   <!-- Gravity is off: every hinge is about z, so it would do nothing but load the solver.
        Euler with eulerdamp off integrates bearing damping explicitly, so the discrete momentum
@@ -26,7 +26,7 @@
   <worldbody>
     <body name="input">
       <!-- input: hinge about the common axis; c_in = 0.001 N m s/rad -->
-      <joint name="input" damping="0.001" actuatorfrcrange="-200 200"/>
+      <joint name="input" damping="0.001"/>
       <!-- input_shaft: axial inertia I_in = 0.06 kg m^2; mass and transverse inertia of a solid disk of radius r_in (they never move a hinge about z) -->
       <body name="input_shaft" pos="0 0 0">
         <inertial pos="0 0 0" mass="300" diaginertia="0.0325 0.0325 0.06"/>
@@ -237,6 +237,13 @@
     <fixed name="slip_C_lr">
       <joint joint="carrier" coef="1"/>
     </fixed>
+    <!-- drive_motor: the drive joint input itself, the path of the drive's actuators alone. Its
+         actuatorfrcrange clamps their sum to the motor's torque limit, -200 to 200 N m; a clutch
+         acting on the same joint through its slip tendon is outside that clamp, so its torque and its
+         reaction stay equal and opposite. -->
+    <fixed name="drive_motor" actuatorfrclimited="true" actuatorfrcrange="-200 200">
+      <joint joint="input" coef="1"/>
+    </fixed>
   </tendon>
 
   <equality>
@@ -286,11 +293,11 @@
     <!-- Drive motor on input: a PI speed controller built from two actuators, both with the set
          speed (rad/s) as control. motor_p: kv (w_set - w); motor_i integrates w_set into its activation
          (a reference angle) and pushes kp (reference - angle) = Ki * integral of the speed error.
-         The joint's actuatorfrcrange clamps their sum to the motor's torque limit. -->
-    <velocity name="motor_p" joint="input" kv="1.5"/>
-    <intvelocity name="motor_i" joint="input" kp="10" actrange="-1e9 1e9"/>
+         They act on the tendon drive_motor, whose actuatorfrcrange clamps their sum to the motor's torque limit. -->
+    <velocity name="motor_p" tendon="drive_motor" kv="1.5"/>
+    <intvelocity name="motor_i" tendon="drive_motor" kp="10" actrange="-1e9 1e9"/>
     <!-- Open-loop drive torque (N m), used instead of the PI when a run replays a recorded torque. -->
-    <motor name="drive_torque" joint="input"/>
+    <motor name="drive_torque" tendon="drive_motor"/>
     <!-- Load motor on ring: its control is the torque it applies (N m; negative brakes), less
          0 N m s/rad times the output speed. -->
     <general name="load" joint="ring" gainprm="1" biastype="affine" biasprm="0 0 -0"/>

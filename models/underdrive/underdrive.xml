@@ -1,7 +1,7 @@
 <mujoco model="underdrive">
   <!-- Two simple planetary gear sets on one sun shaft and one carrier (paper Fig. 5).
        Generated from layout.toml by `python -m twin model underdrive --write`; do not edit by hand.
-       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.2 (tested on 4.0). -->
+       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.3.1 (tested on 4.0). -->
   <compiler angle="radian" autolimits="true"/>
   <!-- Gravity is off: every hinge is about z, so it would do nothing but load the solver.
        Euler with eulerdamp off integrates bearing damping explicitly, so the discrete momentum
@@ -26,7 +26,7 @@
   <worldbody>
     <body name="sun">
       <!-- sun: hinge about the common axis; c_s = 0.0001 N m s/rad -->
-      <joint name="sun" damping="0.0001" actuatorfrcrange="-10 10"/>
+      <joint name="sun" damping="0.0001"/>
       <!-- sun1: axial inertia I_s1 = 9.614e-05 kg m^2; mass and transverse inertia of a solid disk of radius r_s1 (they never move a hinge about z) -->
       <body name="sun1" pos="0 0 0">
         <inertial pos="0 0 0" mass="0.3366187567" diaginertia="5.207583333e-05 5.207583333e-05 9.614e-05"/>
@@ -208,6 +208,13 @@
     <fixed name="slip_C_ru2">
       <joint joint="ring2" coef="1"/>
     </fixed>
+    <!-- drive_motor: the drive joint sun itself, the path of the drive's actuators alone. Its
+         actuatorfrcrange clamps their sum to the motor's torque limit, -10 to 10 N m; a clutch
+         acting on the same joint through its slip tendon is outside that clamp, so its torque and its
+         reaction stay equal and opposite. -->
+    <fixed name="drive_motor" actuatorfrclimited="true" actuatorfrcrange="-10 10">
+      <joint joint="sun" coef="1"/>
+    </fixed>
   </tendon>
 
   <equality>
@@ -237,11 +244,11 @@
     <!-- Drive motor on sun: a PI speed controller built from two actuators, both with the set
          speed (rad/s) as control. motor_p: kv (w_set - w); motor_i integrates w_set into its activation
          (a reference angle) and pushes kp (reference - angle) = Ki * integral of the speed error.
-         The joint's actuatorfrcrange clamps their sum to the motor's torque limit. -->
-    <velocity name="motor_p" joint="sun" kv="0.1348"/>
-    <intvelocity name="motor_i" joint="sun" kp="16.5424" actrange="-1e9 1e9"/>
+         They act on the tendon drive_motor, whose actuatorfrcrange clamps their sum to the motor's torque limit. -->
+    <velocity name="motor_p" tendon="drive_motor" kv="0.1348"/>
+    <intvelocity name="motor_i" tendon="drive_motor" kp="16.5424" actrange="-1e9 1e9"/>
     <!-- Open-loop drive torque (N m), used instead of the PI when a run replays a recorded torque. -->
-    <motor name="drive_torque" joint="sun"/>
+    <motor name="drive_torque" tendon="drive_motor"/>
     <!-- Load motor on carrier: its control is the torque it applies (N m; negative brakes), less
          0 N m s/rad times the output speed. -->
     <general name="load" joint="carrier" gainprm="1" biastype="affine" biasprm="0 0 -0"/>

@@ -1,10 +1,11 @@
 """Physics the twin cannot keep is said, never silent (twin.sim.clutch_report, twin.sim.run).
 
-The drive's torque limit is MuJoCo's clamp of the drive joint's total actuator torque
-(``actuatorfrcrange``). Where a clutch acts on the input member its torque is in that total, and
-a clamp that cuts it breaks action and reaction: the clutch's torque on the other member is whole,
-its reaction on the input is not, and the cut does work. The run's energy check then fails with a
-line saying so (``drive_limit_check``). Also warned: a steady start the drive cannot hold, and a
+The drive's torque limit is MuJoCo's clamp of the drive's own actuators (a fixed tendon's
+``actuatorfrcrange``), so a clutch acting on the input member keeps its reaction there whole. A
+clamp that cut a clutch's reaction would break action and reaction (the clutch's torque on the
+other member whole, its reaction on the input not) and do work; the run's energy check compares
+MuJoCo's torque on the drive joint with the drive's clamped torque plus the clutches' and fails
+with a line saying so (``drive_limit_check``). Also warned: a steady start the drive cannot hold, and a
 friction clutch that an impulsive lock lets hold more than its capacity.
 """
 
@@ -35,15 +36,54 @@ def test_the_check_cuts_only_what_the_clamp_takes_from_a_clutch():
                              ["C"])["ok"]
 
 
-def test_a_clutch_on_the_input_cut_by_the_drive_limit_fails_the_energy_check():
-    # ravigneaux_upshifts: C_dir (input to carrier) engages at 0.8 s with 250 N m of capacity while
-    # the motor's limit is 200 N m: the clamp takes 36.25 N m of C_dir's reaction for 50 steps
+def _ravigneaux_model():
+    import mujoco
+
+    from twin.io.layouts import load_layout
+    from twin.model.mjcf import build_xml
+
+    layout = load_layout("ravigneaux_aod")
+    sc = load_scenario("ravigneaux_upshifts").spec
+    return layout, mujoco.MjModel.from_xml_string(build_xml(layout, sc.params, gains=sc.controller))
+
+
+def test_the_drive_limit_clamps_the_drive_alone_and_a_clutch_on_the_input_stays_whole():
+    # MuJoCo's tendon actuatorfrcrange (twin.model.mjcf: the drive's actuators on the fixed tendon
+    # drive_motor) clamps the drive's 500 N m to its 200 N m limit, and the 250 N m of C_dir, whose
+    # slip tendon spans the input, reaches the input whole: the total there is 200 + coef x 250,
+    # exact to rounding. A clamp of the joint's total would give 200 and cut the clutch's reaction.
+    import mujoco
+
+    layout, m = _ravigneaux_model()
+    d = mujoco.MjData(m)
+    d.ctrl[m.actuator("drive_torque").id] = 500.0
+    d.ctrl[m.actuator("clutch_C_dir").id] = 250.0
+    mujoco.mj_forward(m, d)
+    inp = m.jnt_dofadr[m.joint(layout.input).id]
+    coef = next(c for c in layout.clutches if c.name == "C_dir").direction()[layout.input]
+    assert coef != 0
+    assert d.actuator_force[m.actuator("drive_torque").id] == pytest.approx(200.0, abs=1e-12)
+    assert d.qfrc_actuator[inp] == pytest.approx(200.0 + coef * 250.0, abs=1e-9)
+    # and the other way: -500 N m is clamped to the lower limit, -200 N m
+    d.ctrl[m.actuator("drive_torque").id] = -500.0
+    mujoco.mj_forward(m, d)
+    assert d.qfrc_actuator[inp] == pytest.approx(-200.0 + coef * 250.0, abs=1e-9)
+
+
+def test_a_clutch_on_the_input_engaging_past_the_drive_limit_passes_the_energy_check():
+    # ravigneaux_upshifts: C_dir (input to carrier, 250 N m) engages at 0.8 s with the motor's limit at
+    # 200 N m and the drive giving about 40 N m: drive plus clutch on the input pass the limit, which
+    # a clamp of the joint's total cut by up to 36.25 N m for 50 steps. The clamp is the drive's
+    # alone: nothing is cut, and the energy check holds.
     result = run(load_scenario("ravigneaux_upshifts").spec)
     dl = result.energy_check["drive_limit"]
-    assert result.energy_check["status"] == "fail" and not dl["ok"] and dl["clutches_cut"] == ["C_dir"]
-    assert dl["first_s"] == pytest.approx(0.8, abs=1e-9) and dl["max_cut_Nm"] == pytest.approx(36.25, abs=0.01)
-    (line,) = [w for w in result.warnings if w.startswith("ENERGY CHECK FAILED")]
-    assert "the drive's torque limit cut up to 36.25 N m from the torque of C_dir on the input" in line
+    assert result.energy_check["status"] == "ok" and dl["ok"] and dl["steps"] == 0 and dl["max_cut_Nm"] <= 1e-9
+    assert "C_dir" in dl["clutches_on_drive"]
+    k = result.shifts[1].k_switch
+    lock = result.shifts[1].k_locked["C_dir"]
+    total = np.abs(result.motor_torque[k:lock]) + np.abs(result.clutch_torque["C_dir"][k:lock])
+    assert lock - k >= 40 and np.max(total) > 200.0    # the case the joint's clamp cut
+    assert not any(w.startswith("ENERGY CHECK FAILED") for w in result.warnings)
 
 
 @pytest.mark.parametrize("name", ["paper_upshift", "modular_full_sequence"])

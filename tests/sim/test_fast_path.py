@@ -149,6 +149,7 @@ SMALL_XML = """
   <tendon>
     <fixed name="twist" stiffness="5" damping="0.2" springlength="-0.05 0.05">
       <joint joint="a" coef="1"/><joint joint="b" coef="-1"/></fixed>
+    <fixed name="drive" actuatorfrclimited="true" actuatorfrcrange="-0.6 0.6"><joint joint="b" coef="1"/></fixed>
   </tendon>
   <actuator>
     <velocity joint="a" kv="0.7"/>
@@ -157,6 +158,8 @@ SMALL_XML = """
     <motor tendon="twist" gear="1.5" ctrllimited="true" ctrlrange="-0.4 0.4"/>
     <general joint="b" gainprm="1" biastype="affine" biasprm="0.1 -0.5 -0.25" forcelimited="true"
              forcerange="-0.8 0.8"/>
+    <motor tendon="drive"/>
+    <velocity tendon="drive" kv="0.4"/>
   </actuator>
 </mujoco>
 """
@@ -164,7 +167,8 @@ SMALL_XML = """
 
 def test_rebuilt_actuator_and_passive_forces_are_mujocos():
     # Velocity and integrated-velocity actuators, a filtered one acting early, a limited control on
-    # a geared tendon, an affine bias with a force range, a joint's actuator force range, joint and
+    # a geared tendon, an affine bias with a force range, a joint's actuator force range, a tendon's
+    # actuator force range on two actuators (scaled together where their sum passes it), joint and
     # tendon springs (with a dead band) and dampers: at random states the rebuild gives MuJoCo's
     # actuator_force, qfrc_actuator and qfrc_passive to 1e-12 (the same operations).
     import mujoco
@@ -173,6 +177,9 @@ def test_rebuilt_actuator_and_passive_forces_are_mujocos():
     d = mujoco.MjData(m)
     f = forces.StepForces(m)
     rng = np.random.default_rng(1)
+    on_drive = [a for a in range(m.nu) if m.actuator_trnid[a, 0] == m.tendon("drive").id
+                and m.actuator_trntype[a] == int(mujoco.mjtTrn.mjTRN_TENDON)]
+    clamped = 0
     for _ in range(20):
         d.qpos[:] = rng.uniform(-0.3, 0.3, m.nq)
         d.qvel[:] = rng.uniform(-3, 3, m.nv)
@@ -190,6 +197,8 @@ def test_rebuilt_actuator_and_passive_forces_are_mujocos():
         np.testing.assert_allclose(qfrc[0], d.qfrc_actuator, rtol=FORCE_RTOL, atol=FORCE_RTOL)
         np.testing.assert_allclose(f.passive(d.qpos[None], d.qvel[None])[0], d.qfrc_passive,
                                    rtol=FORCE_RTOL, atol=FORCE_RTOL)
+        clamped += abs(abs(d.actuator_force[on_drive].sum()) - 0.6) < 1e-12
+    assert clamped >= 3    # the tendon's clamp was exercised
 
 
 def test_a_locks_force_from_the_motion_and_a_redundant_lock():

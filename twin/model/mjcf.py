@@ -53,6 +53,7 @@ VEHICLE_BODY = "vehicle"     # body of the vehicle's inertia on the output membe
 ROAD_LOAD = "road_load"      # actuator of the vehicle's road load on the output member
 DRIVE_ROTOR = "drive_rotor"   # body/joint of the drive motor's rotor when the input shaft is compliant
 LOAD_ROTOR = "load_rotor"     # likewise for the load motor on the output
+DRIVE_TENDON = "drive_motor"  # fixed tendon of the drive joint: the drive's actuators, clamped to its torque limit
 
 
 @dataclass(frozen=True)
@@ -138,7 +139,7 @@ def build_xml(layout: Layout, params: Params, *, gains: Controller, numerics: Nu
     extra_damping = dict(mods.extra_damping)
     frictionloss = dict(mods.frictionloss)
     drive, load = drive_joint(layout, mods), load_joint(layout, mods)
-    limit = f' actuatorfrcrange="{_f(gains.torque_range[0])} {_f(gains.torque_range[1])}"'
+    limit = f' actuatorfrclimited="true" actuatorfrcrange="{_f(gains.torque_range[0])} {_f(gains.torque_range[1])}"'
     mesh_tc = numerics.mesh_timeconst_steps * h
     lock_tc = numerics.lock_timeconst_steps * h
     set_z = {s.name: i * _SET_SPACING_M for i, s in enumerate(layout.sets)}
@@ -149,7 +150,7 @@ def build_xml(layout: Layout, params: Params, *, gains: Controller, numerics: Nu
     w(f'<mujoco model="{layout.name}">')
     w(f"  <!-- {layout.description}.")
     w(f"       Generated from layout.toml by `python -m twin model {layout.name} --write`; do not edit by hand.")
-    w("       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.2 (tested on 4.0). -->")
+    w("       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.3.1 (tested on 4.0). -->")
     w('  <compiler angle="radian" autolimits="true"/>')
     w("  <!-- Gravity is off: every hinge is about z, so it would do nothing but load the solver.")
     w("       Euler with eulerdamp off integrates bearing damping explicitly, so the discrete momentum")
@@ -180,13 +181,13 @@ def build_xml(layout: Layout, params: Params, *, gains: Controller, numerics: Nu
         w(f"    <!-- {name}: the {coupling.side} motor's rotor, inertia {_f(coupling.rotor_inertia)} kg m^2, coupled to"
           f" {layout.input if coupling.side == 'input' else layout.output} by the tendon shaft_{coupling.side} -->")
         w(f'    <body name="{name}" pos="0 0 {-0.1 if coupling.side == "input" else 0.15}">')
-        w(f'      <joint name="{name}"{limit if name == drive else ""}/>')
+        w(f'      <joint name="{name}"/>')
         w(f'      <inertial pos="0 0 0" mass="{_f(2 * coupling.rotor_inertia / 0.03**2)}" '
           f'diaginertia="{_f(ixx)} {_f(ixx)} {_f(coupling.rotor_inertia)}"/>')
         w("    </body>")
     for member in layout.members:
         damping = (params[member.damping] if member.damping else 0.0) + extra_damping.get(member.name, 0.0)
-        extra = limit if member.name == drive else ""
+        extra = ""
         if member.name in frictionloss:   # Coulomb bearing friction, as stiff as a lock
             extra += f' frictionloss="{_f(frictionloss[member.name])}" solreffriction="{_f(lock_tc)} 1"'
         w(f'    <body name="{member.name}">')
@@ -274,6 +275,14 @@ def build_xml(layout: Layout, params: Params, *, gains: Controller, numerics: Nu
         w(f'      <joint joint="{sh.a}" coef="1"/>')
         w(f'      <joint joint="{sh.b}" coef="-1"/>')
         w("    </fixed>")
+    lo, hi = gains.torque_range
+    w(f"    <!-- {DRIVE_TENDON}: the drive joint {drive} itself, the path of the drive's actuators alone. Its")
+    w(f"         actuatorfrcrange clamps their sum to the motor's torque limit, {_f(lo)} to {_f(hi)} N m; a clutch")
+    w("         acting on the same joint through its slip tendon is outside that clamp, so its torque and its")
+    w("         reaction stay equal and opposite. -->")
+    w(f'    <fixed name="{DRIVE_TENDON}"{limit}>')
+    w(f'      <joint joint="{drive}" coef="1"/>')
+    w("    </fixed>")
     w("  </tendon>")
     w("")
     w("  <equality>")
@@ -291,11 +300,11 @@ def build_xml(layout: Layout, params: Params, *, gains: Controller, numerics: Nu
     w(f"    <!-- Drive motor on {layout.input}: a PI speed controller built from two actuators, both with the set")
     w("         speed (rad/s) as control. motor_p: kv (w_set - w); motor_i integrates w_set into its activation")
     w("         (a reference angle) and pushes kp (reference - angle) = Ki * integral of the speed error.")
-    w("         The joint's actuatorfrcrange clamps their sum to the motor's torque limit. -->")
-    w(f'    <velocity name="motor_p" joint="{drive}" kv="{_f(gains.kp)}"/>')
-    w(f'    <intvelocity name="motor_i" joint="{drive}" kp="{_f(gains.ki)}" actrange="-1e9 1e9"/>')
+    w(f"         They act on the tendon {DRIVE_TENDON}, whose actuatorfrcrange clamps their sum to the motor's torque limit. -->")
+    w(f'    <velocity name="motor_p" tendon="{DRIVE_TENDON}" kv="{_f(gains.kp)}"/>')
+    w(f'    <intvelocity name="motor_i" tendon="{DRIVE_TENDON}" kp="{_f(gains.ki)}" actrange="-1e9 1e9"/>')
     w("    <!-- Open-loop drive torque (N m), used instead of the PI when a run replays a recorded torque. -->")
-    w(f'    <motor name="drive_torque" joint="{drive}"/>')
+    w(f'    <motor name="drive_torque" tendon="{DRIVE_TENDON}"/>')
     w(f"    <!-- Load motor on {load}: its control is the torque it applies (N m; negative brakes), less")
     w(f"         {_f(mods.load_viscous)} N m s/rad times the output speed. -->")
     w(f'    <general name="load" joint="{load}" gainprm="1" biastype="affine" biasprm="0 0 {_f(-mods.load_viscous)}"/>')

@@ -5,9 +5,10 @@ inertia; from 3.10 it is ``mj_fullM(m, d, dst)``, and 4.x has no ``d.qM``. Which
 has is found once, at import, on an empty model: the binding rejects the other form with a
 ``TypeError`` before doing any work.
 
-Everything else the twin calls has one form over the range. ``mjDSBL_AUTORESET``, which
-``twin.sim.run`` sets, exists from MuJoCo 3.2.1 on (3.2.0 always resets a bad state), hence the
-floor of 3.2.1 rather than 3.2.0.
+Everything else the twin calls has one form over the range. The floor is 3.3.1: the generated
+models clamp the drive's actuators with a fixed tendon's ``actuatorfrcrange``
+(:mod:`twin.model.mjcf`), which MuJoCo 3.3.0 and earlier refuse; 3.3.x needs
+``actuatorfrclimited="true"`` written out beside it, which 4.x infers with ``autolimits``.
 """
 
 from __future__ import annotations

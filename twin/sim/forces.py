@@ -8,8 +8,9 @@ tendons, equality constraints only, Euler with implicit damping off) every part 
 
 * actuators: ``force = gain * input + bias``, input the (clamped) control or the activation,
   ``gain`` and ``bias`` affine in the actuator's length and velocity, clamped to the actuator's
-  force range; ``qfrc_actuator`` the moments times the forces, clamped to each joint's actuator
-  force range;
+  force range; the forces of the actuators on a tendon with an actuator force range scaled by
+  range / sum when their sum is outside it; ``qfrc_actuator`` the moments times the forces,
+  clamped to each joint's actuator force range;
 * passive: ``-damping * qvel`` on every dof, joint and tendon springs (a tendon's spring with its
   dead band), tendon damping, mapped through the tendon Jacobian;
 * constraints: the Euler step is ``qvel_{k+1} = qvel_k + h qacc_k`` with
@@ -69,7 +70,6 @@ def unsupported(m: mujoco.MjModel) -> str | None:
               "actuator_dampingpoly"), "polynomial springs or damping"),
         (_any(m, "jnt_springyield", "tendon_springyield"), "plastic springs"),
         (_any(m, "actuator_damping"), "actuator damping"),
-        (_any(m, "tendon_actfrclimited"), "a tendon's actuator force range"),
         (bool(m.nwrap) and (m.wrap_type != _WRAP_JOINT).any(), "a spatial tendon"),
         (any(int(t) not in _DYN_OK for t in m.actuator_dyntype), "an actuator's dynamics (muscle, user, ...)"),
         (any(int(t) not in (_GAIN_FIXED, _GAIN_AFFINE) for t in m.actuator_gaintype), "an actuator's gain type"),
@@ -112,6 +112,11 @@ class StepForces:
                 "ctrl": tuple(m.actuator_ctrlrange[a]) if m.actuator_ctrllimited[a] and clamp and not dyn else None,
                 "force": tuple(m.actuator_forcerange[a]) if m.actuator_forcelimited[a] else None})
         self.act_range = [(int(m.jnt_dofadr[j]), *m.jnt_actfrcrange[j]) for j in np.flatnonzero(m.jnt_actfrclimited)]
+        # tendons with an actuator force range: (lo, hi, the actuators on each, in actuator order)
+        limited = np.flatnonzero(getattr(m, "tendon_actfrclimited", np.zeros(m.ntendon)))
+        on = {int(t): [a for a in range(nu) if m.actuator_trntype[a] == _TRN_TENDON and m.actuator_trnid[a, 0] == t]
+              for t in limited}
+        self.ten_range = [(*m.tendon_actfrcrange[t], on[t]) for t in on if on[t]]
         damp = not _disabled(m, "mjDSBL_DAMPER", "mjDSBL_PASSIVE")
         spring = not _disabled(m, "mjDSBL_SPRING", "mjDSBL_PASSIVE")
         self.dof_damping = m.dof_damping.copy() if damp else np.zeros(nv)
@@ -149,8 +154,17 @@ class StepForces:
             gain = g0 + g1 * L + g2 * V if g1 or g2 else g0
             f = gain * u + (b0 + b1 * L + b2 * V)
             force[:, a] = f if x["force"] is None else np.clip(f, *x["force"])
-            for _, dof, c in path:
-                qfrc[:, dof] += (g * c) * force[:, a]
+        for lo, hi, acts in self.ten_range:   # MuJoCo: each force times range / sum where the sum is outside
+            total = force[:, acts[0]].copy()
+            for a in acts[1:]:
+                total += force[:, a]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                scale = np.where(total < lo, lo / total, np.where(total > hi, hi / total, 1.0))
+            for a in acts:
+                force[:, a] = np.where(scale != 1.0, force[:, a] * scale, force[:, a])
+        for a, x in enumerate(self.acts):
+            for _, dof, c in x["path"]:
+                qfrc[:, dof] += (x["g"] * c) * force[:, a]
         for dof, lo, hi in self.act_range:
             np.clip(qfrc[:, dof], lo, hi, out=qfrc[:, dof])
         return force, qfrc
