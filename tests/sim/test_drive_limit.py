@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from twin.io.scenario import load_scenario
-from twin.sim.clutch_report import drive_limit_check
+from twin.sim.clutch_report import drive_limit_check, run_warnings
 from twin.sim.run import run
 
 
@@ -34,6 +34,17 @@ def test_the_check_cuts_only_what_the_clamp_takes_from_a_clutch():
     assert out["work_J"] == pytest.approx(-14.0 * 2.0 * 0.001)
     assert drive_limit_check(np.clip(motor, -10, 10), motor, np.zeros((3, 1)), coef, (-10.0, 10.0), speed, 0.001,
                              ["C"])["ok"]
+
+
+def test_a_cut_fails_the_energy_check_in_one_line():
+    # the check's result as a run reports it: one ENERGY CHECK FAILED line naming the cut, the
+    # clutch, the steps, the first time and the work
+    motor, clutch, coef = np.array([4.0]), np.array([[-20.0]]), np.array([-1.0])
+    dl = drive_limit_check(np.array([10.0]), motor, clutch, coef, (-10.0, 10.0), np.array([2.0, 2.0]), 0.001, ["C"])
+    energy = {"status": "fail", "locks": [], "friction": {"ok": True}, "drive_limit": dl}
+    (line,) = run_warnings({}, energy, 1.0)
+    assert line.startswith("ENERGY CHECK FAILED: the drive's torque limit cut up to 14 N m from the torque of C on "
+                           "the input in 1 step(s) from 0 s, doing -0.028 J of work"), line
 
 
 def _ravigneaux_model():

@@ -160,14 +160,15 @@ def energy_check(bank: ClutchBank, qvel: np.ndarray, f_applied: np.ndarray, M: n
 
 def drive_limit_check(actual: np.ndarray, motor: np.ndarray, clutch: np.ndarray, coef: np.ndarray,
                       torque_range: tuple[float, float], speed: np.ndarray, h: float, names: list[str]) -> dict:
-    """Whether MuJoCo's clamp of the drive joint's total actuator torque (its ``actuatorfrcrange``,
-    the motor's torque limit) took anything from a slipping clutch's torque on that joint: it
-    clamps the sum of every actuator on the joint, a clutch's too where the clutch acts on the
-    input member, and a clutch's reaction cut there is no longer equal and opposite (energy is
-    made or lost). ``actual`` (N,): MuJoCo's actuator torque on the drive joint each step;
-    ``motor`` (N,): the drive's own actuators, unclamped; ``clutch`` (N, nc) the clutch actuators'
-    torques and ``coef`` (nc,) their slip tendons' coefficients on the drive joint; ``speed``
-    (N+1,) the drive joint's speed (the work the cut torque did: energy the clamp made, or took)."""
+    """Whether anything took from a slipping clutch's torque on the drive joint: the drive's torque
+    limit is meant to clamp the drive's own actuators alone (twin.model.mjcf: a fixed tendon's
+    ``actuatorfrcrange``), and a clamp that also took in a clutch acting on the input member (a
+    joint's ``actuatorfrcrange`` clamps every actuator on the joint) would cut the clutch's
+    reaction there, so that action and reaction differ and energy is made or lost. ``actual`` (N,):
+    MuJoCo's actuator torque on the drive joint each step; ``motor`` (N,): the drive's own
+    actuators, unclamped; ``clutch`` (N, nc) the clutch actuators' torques and ``coef`` (nc,) their
+    slip tendons' coefficients on the drive joint; ``speed`` (N+1,) the drive joint's speed (the
+    work the cut torque did)."""
     lo, hi = torque_range
     on_drive = clutch @ coef if clutch.size else np.zeros(len(actual))
     intended = np.clip(motor, lo, hi) + on_drive
@@ -225,7 +226,7 @@ def run_warnings(events: dict[str, list[dict]], energy: dict, duration_s: float)
         if not dl["ok"]:
             parts.append(f"the drive's torque limit cut up to {dl['max_cut_Nm']:.4g} N m from the torque of "
                          f"{', '.join(dl['clutches_cut'])} on the input in {dl['steps']} step(s) from "
-                         f"{dl['first_s']:.6g} s, doing {dl['work_J']:.4g} J of work (MuJoCo clamps the input joint's "
-                         "total actuator torque: the clutch's reaction is not equal and opposite there)")
+                         f"{dl['first_s']:.6g} s, doing {dl['work_J']:.4g} J of work (a clamp of the input's total actuator "
+                         "torque took in the clutch's: its reaction is not equal and opposite there)")
         lines.append("ENERGY CHECK FAILED: " + "; ".join(parts) + " (summary.json: energy_check)")
     return lines
