@@ -99,3 +99,67 @@ def test_summary_carries_one_shift_quality_entry_per_shift():
     e = summ["shift_quality"][0]
     assert e["t_s"] == summ["shifts"][0]["t_s"] and e["output"] == scenario.layout.output
     assert set(e["slip_energy_J"]) == {c.name for c in scenario.layout.clutches}
+
+
+def _bench_shift(**shift):
+    """bench_base's upshift alone (2 s in, 0.9 s after), with ``shift``'s keys of the scenario's
+    [[shifts]] table set (docs/scenarios.md)."""
+    import tomllib
+
+    from twin.io.scenario import parse_scenario
+
+    table = tomllib.loads(load_scenario("bench_base").path.read_text())
+    table["shifts"] = [dict(table["shifts"][0], **shift)]
+    table["run"]["duration_s"] = 2.9
+    return run(parse_scenario(table, "bench_one_shift.toml").spec)
+
+
+def test_a_ramped_off_going_clutch_does_not_move_the_window_off_the_command():
+    # off_ramp_s 0.04 (docs/scenarios.md): the off-going clutch opens on its ramp after the command,
+    # and the shift's jump (k_switch) starts there; the metrics still start at the command, so the
+    # reference torque is the steady 2.26 N m of the load (scenario) and the on-coming clutch's slip
+    # energy is the clutch report's to 1 % (as without a ramp)
+    result = _bench_shift(off_ramp_s=0.04)
+    rec = result.shifts[0]
+    assert rec.k_switch > sq.command_step(result, 0), "the shift's jump started at the command"
+    (q,) = sq.shift_qualities(result)
+    assert q.window_s[0] == pytest.approx(rec.t_s, abs=result.h)
+    assert q.torque_before_Nm == pytest.approx(result.spec.load_torque_Nm, rel=1e-3)
+    (clutch,) = rec.oncoming
+    (eng,) = [e for e in result.clutch_events[clutch] if e["command_s"] == rec.t_s]
+    assert q.slip_energy_J[clutch] == pytest.approx(eng["slip_energy_J"], rel=0.01)
+    assert q.shift_time_s == pytest.approx(eng["lock_times_s"][-1] - rec.t_s, abs=1e-9)
+
+
+def test_a_lock_that_breaks_away_counts_where_it_closed_for_good():
+    # the on-coming capacity dips to 0.8 N m 0.15 s after the command (a capacity profile): the
+    # lock, closed by then, breaks away under the 1.4 N m it holds and closes again once the
+    # capacity is back; the shift time runs to that second lock, and the break-away is counted
+    up = load_scenario("bench_base").spec.shifts[0]
+    (clutch,) = set(load_scenario("bench_base").layout.gears[up.to]) - set(
+        load_scenario("bench_base").layout.gears[load_scenario("bench_base").spec.initial_gear])
+    result = _bench_shift(capacity=[{"clutch": clutch, "t_s": [0.0, 0.15, 0.2, 0.3, 0.45],
+                                     "capacity_Nm": [6.0, 6.0, 0.8, 0.8, 6.0]}])
+    (eng,) = [e for e in result.clutch_events[clutch] if e["command_s"] == up.t_s]
+    assert eng["breakaway_s"] and len(eng["lock_times_s"]) >= 2 and eng["locked_last"]
+    (q,) = sq.shift_qualities(result)
+    assert q.breakaways == len(eng["breakaway_s"])
+    assert q.shift_time_s == pytest.approx(eng["lock_times_s"][-1] - up.t_s, abs=1e-9)
+    assert q.shift_time_s > 0.15 > eng["lock_times_s"][0] - up.t_s   # past the dip, not the first lock
+    assert q.window_s[1] == pytest.approx(min(eng["lock_times_s"][-1] + sq.SETTLE_S, result.spec.duration_s),
+                                          abs=result.h)
+    assert q.slip_energy_J[clutch] == pytest.approx(eng["slip_energy_J"], rel=0.01)
+
+
+def test_a_torque_ramp_down_before_the_command_is_the_torque_hole():
+    # ev_vehicle_upshift: the drive profile ([drive]) holds 250 N m to 2.4 s and falls to 0 at the
+    # 2.6 s command. The hole is measured from 2.4 s against the output torque before it: about the
+    # drive's 250 N m times gear 1's ratio (less what accelerates the motor and the box: within
+    # 10 %), and the torque falls through zero (the road load's pull): a depth over 100 %.
+    result = run(load_scenario("ev_vehicle_upshift").spec)
+    (q,) = sq.shift_qualities(result)
+    assert q.torque_from_s == pytest.approx(2.4, abs=result.h)
+    ratio = result.reduced.gear_ratio(result.spec.initial_gear)
+    assert q.torque_before_Nm == pytest.approx(250.0 * ratio, rel=0.10)
+    assert q.hole_depth_Nm > q.torque_before_Nm and q.hole_duration_s > 0.2   # from 2.4 s past the command
+    assert q.window_s[0] == pytest.approx(2.6, abs=result.h)   # the other metrics stay from the command
