@@ -114,8 +114,10 @@ def test_sweep_rows_are_the_direct_runs_and_the_physics_holds(first):
 def test_a_rerun_computes_nothing_and_writes_the_same_table(first, client):
     plan, out, done = first
     before = _table(out / "results.parquet")
+    (out / "tradeoff_time_jerk.png").write_bytes(b"an earlier batch's figure")   # this one draws none
     again = run_sweep(plan, open_folder(plan, out), client, figures=False)
     assert again.outcome.computed == 0 and again.outcome.reused == 6
+    assert not (out / "tradeoff_time_jerk.png").exists(), "an earlier batch's figure left beside this one's table"
     assert _table(out / "results.parquet") == before
     # the key follows the inputs: another point is another task
     t = sweep_tasks(plan)[0]

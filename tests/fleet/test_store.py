@@ -71,6 +71,15 @@ def test_a_batch_folder_is_gone_on_with_by_its_own_command_only(tmp_path):
     assert not (tmp_path / "d").exists()
 
 
+def test_an_earlier_batchs_figures_that_this_one_does_not_draw_are_removed(tmp_path):
+    s = TaskStore.open(tmp_path / "b", "twin fleet diagnose")
+    for name in ("effect_clutch_drag.png", "effect_backlash.png", "verdicts.png", "notes.png"):
+        (s.folder / name).write_bytes(b"png")
+    gone = s.drop_stale(["verdicts.png", "effect_*.png"], ["verdicts.png", "effect_backlash.png"])
+    assert gone == ["effect_clutch_drag.png"]
+    assert sorted(p.name for p in s.folder.glob("*.png")) == ["effect_backlash.png", "notes.png", "verdicts.png"]
+
+
 def test_parquet_and_csv_hold_the_same_values_exactly(tmp_path):
     rows = [{"run": 0, "a": 0.1 + 0.2, "s": "ok", "flag": True, "wall_time_s": 1.5},
             {"run": 1, "a": None, "s": None, "flag": False, "extra": 3, "wall_time_s": 2.0},

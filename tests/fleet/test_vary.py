@@ -76,6 +76,34 @@ def test_a_name_the_scenario_has_no_field_for_is_refused(name, expected):
     assert expected in str(e.value) and e.value.field == f"--vary {name}"
 
 
+@pytest.mark.parametrize("scenario,clutch,expected", [
+    ("ideal_lock_downshift", "C_ru1", "clutch.model = 'ideal'"),        # an ideal lock has no capacity
+    ("ev_upshift", "D2", "clutch.model = 'ideal'"),                     # dogs, under the ideal model
+])
+def test_a_capacity_the_run_never_reads_is_refused(scenario, clutch, expected):
+    # varying it would give identical rows, each on the Pareto front: refused, by either name
+    sc = load_scenario(scenario)
+    raw = tomllib.loads(sc.path.read_text())
+    for name in (f"capacity.{clutch}", f"params.{sc.layout.clutch(clutch).capacity}"):
+        with pytest.raises(TwinInputError) as e:
+            targets([Vary(name, 1.0, 2.0, 2)], raw, sc)
+        assert expected in str(e.value) and e.value.field == f"--vary {name}" and "\n" not in str(e.value)
+
+
+def test_a_capacity_a_profile_overrides_at_every_engagement_is_refused():
+    # bench_base's on-coming clutch given its capacity as a profile at every shift that engages it
+    sc = load_scenario(SCENARIO)
+    raw = _raw()
+    oncoming = next(c for c in sc.layout.clutches if c.name in sc.layout.gears[sc.spec.shifts[0].to]
+                    and c.name not in sc.layout.gears[sc.spec.initial_gear])
+    targets([Vary(f"capacity.{oncoming.name}", 1.0, 2.0, 2)], raw, sc)   # used as the file stands
+    for i, shift in enumerate(raw["shifts"]):
+        if oncoming.name in sc.layout.gears[shift["to"]]:
+            shift["capacity"] = [{"clutch": oncoming.name, "t_s": [0.0, 0.05], "capacity_Nm": [0.0, 6.0]}]
+    with pytest.raises(TwinInputError, match="gives its capacity as a profile"):
+        targets([Vary(f"capacity.{oncoming.name}", 1.0, 2.0, 2)], raw, sc)
+
+
 def test_two_names_for_one_field_are_refused():
     sc = load_scenario(SCENARIO)
     clutch = sc.layout.clutches[0]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 
 from twin.rig.zoo import BENCH, VARIANTS
 
@@ -40,7 +41,7 @@ def whole(lo: int, hi: int, what: str = "a whole number"):
     """An integer in [lo, hi] (its text is checked for length first: int() of 5000 digits fails)."""
     def parse(text: str) -> int:
         t = text.strip()
-        if len(t) > len(str(hi)) + 1 or not t.lstrip("+-").isdigit():
+        if len(t) > len(str(hi)) + 1 or not re.fullmatch(r"[+-]?[0-9]+", t):   # ASCII digits only
             raise argparse.ArgumentTypeError(f"expected {what} from {lo} to {hi}, got {short(text)}")
         value = int(t)
         if not lo <= value <= hi:

@@ -104,6 +104,8 @@ def diagnose_fleet(manifest: Manifest, store: TaskStore, client, *, progress=Non
     write_json(folder / "report.json", rep)
     write_text(folder / "report.md", report_markdown(rep, {k: f for k, (f, _) in figs.items()}))
     files += ["report.json", "report.md"]
+    store.drop_stale(["verdicts.png", "effect_*.png", "calibration.png", "log_calibration.png"],
+                     [f for f, _ in figs.values()])
     for file, fig in figs.values():
         write_figure(folder / file, fig)
         files.append(file)

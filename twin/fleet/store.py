@@ -17,7 +17,7 @@ import hashlib
 import json
 import platform
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 from twin.io.outputs import open_batch_dir, write_json
 
@@ -99,3 +99,13 @@ class TaskStore:
 
     def put(self, key: str, record: Mapping) -> None:
         write_json(self.path(key), {**record, "key": key})
+
+    def drop_stale(self, patterns: Sequence[str], keep: Iterable[str]) -> list[str]:
+        """Remove the figures an earlier batch of this folder wrote that this one does not (files at
+        the folder's top matching ``patterns``, glob, other than ``keep``), so that none is left
+        beside this batch's as if it were its own; the names removed."""
+        keep = set(keep)
+        gone = sorted({p.name for pat in patterns for p in self.folder.glob(pat) if p.is_file() and p.name not in keep})
+        for name in gone:
+            (self.folder / name).unlink()
+        return gone

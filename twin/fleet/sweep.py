@@ -161,7 +161,9 @@ def run_sweep(plan: SweepPlan, store: TaskStore, client, *, figures: bool = True
                "pareto_fronts": fronts(rows)}
     write_json(folder / "sweep.json", summary)
     files.append("sweep.json")
-    for name, fig in (tradeoff_figures(rows, plan.names) if figures else {}).items():
+    figs = tradeoff_figures(rows, plan.names) if figures else {}
+    store.drop_stale(list(TRADEOFFS), figs)
+    for name, fig in figs.items():
         write_figure(folder / name, fig)
         files.append(name)
     return SweepDone(folder, rows, outcome, tuple(files), summary)

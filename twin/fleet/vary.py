@@ -87,7 +87,7 @@ def parse_vary(text: str, *, lhs: bool = False) -> Vary:
         if len(parts) != 3:
             raise TwinInputError(WHERE, f"--vary {text}", f"expected {_FORMAT} (or --lhs N with NAME=LO:HI)")
         t = parts[2].strip()
-        if not t.isdigit() or len(t) > 6 or not 1 <= int(t) <= MAX_RUNS:
+        if not re.fullmatch(r"[0-9]{1,6}", t) or not 1 <= int(t) <= MAX_RUNS:
             raise TwinInputError(WHERE, f"--vary {text}", f"expected N a whole number of values from 1 to {MAX_RUNS}, "
                                  f"got {t!r}")
         n = int(t)
@@ -130,12 +130,21 @@ def targets(varies: Sequence[Vary], raw: Mapping, scenario: Scenario) -> dict[st
                 raise TwinInputError(WHERE, field, f"model '{layout.name}' has no parameter '{key}'"
                                      f"{near_miss(key, layout.parameters)}; expected one of its parameters "
                                      "(twin params SCENARIO lists them)")
+            for c in layout.clutches:   # a clutch's capacity, by its parameter's name
+                why = capacity_unused(scenario, raw, c.name) if c.capacity == key else None
+                if why:
+                    raise TwinInputError(WHERE, field, f"the run does not use {key} ({c.name}'s capacity): {why}; "
+                                         "expected a parameter the scenario uses")
             paths = (("params", key),)
         elif table == "capacity":
             names = [c.name for c in layout.clutches]
             if key not in names:
                 raise TwinInputError(WHERE, field, f"model '{layout.name}' has no clutch '{key}'{near_miss(key, names)}; "
                                      f"expected one of {', '.join(names)}")
+            why = capacity_unused(scenario, raw, key)
+            if why:
+                raise TwinInputError(WHERE, field, f"the run does not use {key}'s capacity: {why}; expected a clutch "
+                                     "whose capacity the scenario uses")
             paths = (("params", layout.clutch(key).capacity),)
         else:
             shifts = raw.get("shifts", [])
@@ -160,6 +169,31 @@ def targets(varies: Sequence[Vary], raw: Mapping, scenario: Scenario) -> dict[st
             raise TwinInputError(WHERE, field, "given twice; expected each name once")
         out[v.name] = paths
     return out
+
+
+def capacity_unused(scenario: Scenario, raw: Mapping, clutch: str) -> str | None:
+    """Why the scenario's runs never read ``clutch``'s capacity parameter (None if they do): every
+    lock ideal (clutch.model 'ideal', or impulsive locks), a dog or one-way clutch (an ideal lock
+    once it closes), or a clutch not closed at the start that follows a capacity profile of its
+    own (``[[shifts.capacity]]``) at every shift that engages it."""
+    spec, layout = scenario.spec, scenario.layout
+    if spec.clutch_model == "ideal":
+        return "clutch.model = 'ideal' (an ideal lock has no capacity)"
+    if spec.impulsive_interval_s is not None:
+        return "its locks are impulsive (run.impulsive_interval_s: an ideal lock has no capacity)"
+    kind = layout.clutch(clutch).engagement
+    if kind in ("dog", "one_way"):
+        return f"it is a {kind.replace('_', '-')} clutch (an ideal lock once it closes)"
+    if clutch in layout.gears[spec.initial_gear]:
+        return None
+    engaging = [i for i, s in enumerate(spec.shifts) if clutch in layout.gears[s.to]]
+    shifts = raw.get("shifts", [])
+    def own_profile(i):
+        table = shifts[i] if i < len(shifts) else {}
+        return any(isinstance(p, Mapping) and p.get("clutch") == clutch for p in table.get("capacity", []))
+    if engaging and all(own_profile(i) for i in engaging):
+        return "every shift that engages it gives its capacity as a profile ([[shifts.capacity]])"
+    return None
 
 
 def apply(raw: Mapping, places: Mapping[str, tuple[Path_, ...]], point: Mapping[str, float]) -> dict:
