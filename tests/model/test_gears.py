@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -161,3 +162,107 @@ def test_twin_gears_command_and_bad_model_exit_2():
     assert ok.returncode == 0 and "gear9" in ok.stdout and "close C_ru2; open C_ru1" in ok.stdout, ok.stderr
     bad = subprocess.run([sys.executable, "-m", "twin", "gears", "modulr"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "modular" in bad.stderr
+
+
+_UNDERDRIVE = (Path(__file__).resolve().parents[2] / "models" / "underdrive" / "layout.toml").read_text()
+
+
+@pytest.mark.parametrize("old, new, field", [
+    # a unit the twin does not know would leave the value unchecked (a negative damping ran)
+    ('c_c = { value = 1.0e-3, unit = "N m s/rad"', 'c_c = { value = -0.05, unit = "Nms/rad"', "parameters.c_c.unit"),
+    # a known unit in the wrong role: a capacity in kg, a planet count in m
+    ('tau_c_r1 = { value = 6.0, unit = "N m"', 'tau_c_r1 = { value = 6.0, unit = "kg"', "clutches.C_ru1.capacity"),
+    ('n_planets = { value = 3, unit = "1"', 'n_planets = { value = 2.5, unit = "m"', "pgs[0].n_planets"),
+    # an unknown key would be dropped (the carrier's damping lost)
+    ('damping = "c_c"', 'dampin = "c_c"', "members.carrier.dampin"),
+    ('{ name = "carrier_frame", inertia = "I_c", radius = "r_c" }',
+     '{ name = "carrier_frame", inertia = "I_c", radius = "r_c", mass = "I_c" }', "members.carrier.gears[0].mass"),
+    ('[gears.gear1]\nclosed = ["C_ru1"]', '[gears.gear1]\nclosed = ["C_ru1"]\nopen = ["C_ru2"]', "gears.gear1.open"),
+    ('source = "Table 5" }\nr_p1', 'source = "Table 5", scale = 2 }\nr_p1', "parameters.r_s1.scale"),
+    ('torque_limit_Nm = 10.0', 'torque_limit = 10.0\ntorque_limit_Nm = 10.0', "controller.torque_limit"),
+    # a name that is not a name in MuJoCo's XML, or names that collide in the model
+    ('name = "ring1_gear"', 'name = \'ring1" pos="0 0 5\'', "members.ring1.gears[0].name"),
+    ('name = "carrier_frame"', 'name = "sun"', "members.sun"),
+    ('name = "underdrive"', 'name = "../../x/underdrive"', "name"),
+    # one member in two roles of a set, a clutch listed twice in a gear, no gear
+    ('ring = "ring1"', 'ring = "sun"', "pgs[0].ring"),
+    ('closed = ["C_ru1", "C_ru2"]', 'closed = ["C_ru1", "C_ru1"]', "gears.tieup.closed"),
+    ('closed = ["C_ru1"]\n', 'closed = [["C_ru1"]]\n', "gears.gear1.closed"),
+])
+def test_layout_mistakes_that_once_ran_are_refused_naming_the_field(tmp_path, old, new, field):
+    assert old in _UNDERDRIVE
+    path = tmp_path / "layout.toml"
+    path.write_text(_UNDERDRIVE.replace(old, new, 1))
+    with pytest.raises(TwinInputError) as exc:
+        load_layout(path)
+    assert exc.value.field == field, str(exc.value)
+    assert "\n" not in str(exc.value)
+
+
+def test_an_empty_gears_table_is_refused(tmp_path):
+    text = _UNDERDRIVE
+    start, end = text.index("[gears.gear1]"), text.index("# Nominal parameters")
+    path = tmp_path / "layout.toml"
+    path.write_text(text[:start] + "[gears]\n" + text[end:])
+    with pytest.raises(TwinInputError) as exc:
+        load_layout(path)
+    assert exc.value.field == "gears"
+
+
+def test_a_description_cannot_write_into_the_model(tmp_path):
+    # the description is an XML comment in the MJCF: "-->" in it must not close the comment and
+    # let the rest become model elements
+    import mujoco
+
+    from twin.io.layouts import model_xml
+
+    inject = "x --> <actuator><general joint='carrier' gainprm='1'/></actuator> <!-- y"
+    path = tmp_path / "layout.toml"
+    path.write_text(_UNDERDRIVE.replace('description = "Two simple', f'description = "{inject} Two simple', 1))
+    m = mujoco.MjModel.from_xml_string(model_xml(load_layout(path)))
+    base = mujoco.MjModel.from_xml_string(model_xml(load_layout("underdrive")))
+    assert m.nu == base.nu
+
+
+def test_a_layout_files_model_is_written_beside_it(tmp_path):
+    from twin.io.layouts import model_file
+
+    path = tmp_path / "layout.toml"
+    path.write_text(_UNDERDRIVE)
+    assert model_file(load_layout(path)) == tmp_path / "underdrive.xml"
+
+
+def _park_layout(tmp_path):
+    """The underdrive with a brake on the input (gear 'hold') and one on the output ('park'): each
+    a state of one degree of freedom in which the input or the output stands still."""
+    extra = ('[clutches.Bin]\nkind = "brake"\nmember = "sun"\ncapacity = "tau_c_r1"\n'
+             '[clutches.P]\nkind = "brake"\nmember = "carrier"\ncapacity = "tau_c_r1"\n')
+    text = _UNDERDRIVE.replace("# Gears: the named", extra + "# Gears: the named", 1)
+    text = text.replace("[gears.neutral]", '[gears.hold]\nclosed = ["Bin"]\n[gears.park]\nclosed = ["P"]\n[gears.neutral]', 1)
+    path = tmp_path / "layout.toml"
+    path.write_text(text)
+    return path
+
+
+def test_a_gear_that_holds_the_input_or_the_output_has_no_ratio_in_the_summary(tmp_path):
+    from twin.io.scenario import parse_scenario
+    from twin.report.summary import gear_ratios
+
+    path = _park_layout(tmp_path)
+    table = {"name": "park", "model": str(path), "run": {"duration_s": 0.1, "timestep_s": 1e-4,
+                                                          "initial_gear": "gear1", "start": "steady"}}
+    sc = parse_scenario(table, str(tmp_path / "park.toml"))
+    ratios = gear_ratios(sc)
+    assert set(ratios) == {"gear1", "gear2"}, ratios     # twin gears: hold and park have none
+    assert ratios["gear1"] == pytest.approx(3.9958, abs=1e-4)
+
+
+def test_a_steady_start_in_a_gear_that_holds_the_input_is_refused(tmp_path):
+    from twin.io.scenario import parse_scenario
+
+    path = _park_layout(tmp_path)
+    table = {"name": "hold", "model": str(path), "run": {"duration_s": 0.1, "timestep_s": 1e-4,
+                                                          "initial_gear": "hold", "start": "steady"}}
+    with pytest.raises(TwinInputError) as exc:
+        parse_scenario(table, str(tmp_path / "hold.toml"))
+    assert exc.value.field == "run.start" and "holds the input" in str(exc.value)

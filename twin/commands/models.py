@@ -3,6 +3,8 @@ the list of models. Each function returns text (or JSON-ready data); the command
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import json
 from dataclasses import replace
 from types import MappingProxyType
@@ -30,7 +32,7 @@ def check_models(names: list[str]) -> tuple[list[str], bool]:
         same = layouts.model_file_current(layout)
         ok &= same
         lines.append(f"{layouts.model_file(layout)}: "
-                     f"{'up to date' if same else f'differs from layout.toml; run: twin model {layout.name} --write'}")
+                     f"{'up to date' if same else f'differs from {Path(layout.path).name}; run: twin model {name} --write'}")
     return lines, ok
 
 

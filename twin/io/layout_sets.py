@@ -57,13 +57,17 @@ def derived_radii(raw: Mapping, parameters: Mapping[str, Parameter], where: str)
         for i, entry in enumerate(entries):
             if not isinstance(entry, dict):
                 raise TwinInputError(where, f"{key}[{i}]", "expected a table")
-            spec = _SPECS.get(entry.get("type", "simple"))
+            kind = entry.get("type", "simple")
+            spec = _SPECS.get(kind) if isinstance(kind, str) else None
             if spec is None or "module" not in entry:
                 continue
             module = entry["module"]
-            if module not in parameters:
-                raise TwinInputError(where, f"{key}[{i}].module", f"unknown parameter '{module}'"
-                                     f"{near_miss(str(module), parameters)}")
+            if not isinstance(module, str) or module not in parameters:
+                raise TwinInputError(where, f"{key}[{i}].module", f"unknown parameter {module!r}"
+                                     f"{near_miss(str(module), parameters)}; expected a parameter name")
+            if parameters[module].unit != "m":
+                raise TwinInputError(where, f"{key}[{i}].module", f"expected a parameter in m for the module, "
+                                     f"'{module}' is in {parameters[module].unit}")
             for r in spec.radii:
                 z = entry.get("z" + r[1:])
                 if isinstance(z, str) and z in parameters:
@@ -79,7 +83,7 @@ def read_sets(raw: Mapping, where: str, param_ref: Callable, member_ref: Callabl
         for i, entry in enumerate(raw.get(key, [])):
             ctx = f"{key}[{i}]"
             kind = entry.get("type", default)
-            if kind not in SET_TYPES:
+            if not isinstance(kind, str) or kind not in SET_TYPES:
                 raise TwinInputError(where, f"{ctx}.type", f"expected one of {', '.join(SET_TYPES)}, got {kind!r}")
             if key == "pgs" and kind != "simple":
                 raise TwinInputError(where, f"{ctx}.type", "expected 'simple' in [[pgs]] (other set types go in [[sets]])")
@@ -122,6 +126,10 @@ def _read_set(entry, kind, ctx, where, param_ref, member_ref, known):
     args = {"name": name}
     for m in spec.members:
         args[m] = member_ref(entry, m, ctx)
+        twice = [r for r in spec.members if r in args and r != m and args[r] == args[m]]
+        if twice:
+            raise TwinInputError(where, f"{ctx}.{m}", f"expected a member other than the {twice[0]}'s "
+                                 f"('{args[m]}'): one member in two roles locks the set solid")
     for p in spec.planets:
         planet = require(entry, p, where, str, f"a planet name in {ctx}")
         if planet in known:
@@ -149,7 +157,9 @@ def _read_set(entry, kind, ctx, where, param_ref, member_ref, known):
         args["n_planets"] = param_ref(entry, "n_planets", ctx) if "n_planets" in entry else "n_planets"
         try:
             param_ref({"n_planets": args["n_planets"]}, "n_planets", ctx)
-        except TwinInputError:
+        except TwinInputError as exc:
+            if "unknown parameter" not in str(exc):
+                raise
             raise TwinInputError(where, f"{ctx}.n_planets", "expected a planet count: a parameter named by the set's "
                                  "n_planets, or the layout's parameters.n_planets") from None
     if kind == "simple":

@@ -13,6 +13,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
 
+import numpy as np
+
 from twin.errors import TwinInputError, near_miss
 from twin.io.config import NUMBER, check_keys, read_toml
 from twin.io.drive_table import check_shaft_timestep, check_sync, parse_drive
@@ -347,10 +349,15 @@ def parse_scenario(raw: Mapping[str, Any], where: str, path: Path | None = None)
         spec = apply_effects(spec, effects)
     if start == "steady":
         from twin.model.reduced import build_reduced
-        dof = build_reduced(layout, params).gear_dof(gear)
+        red = build_reduced(layout, params)
+        dof = red.gear_dof(gear)
         if dof != 1:
             raise TwinInputError(where, "run.start", f"'steady' needs an initial gear with one degree of freedom; "
                                  f"'{gear}' has {dof}; expected start = 'rest'")
+        T = red.complement(red.topology(gear, rigid_shafts=True))[:, 0]
+        if abs(T[red.index(layout.input)]) <= 1e-9 * float(np.max(np.abs(T))):
+            raise TwinInputError(where, "run.start", f"'steady' holds the input at the set speed, and '{gear}' holds "
+                                 f"the input ({layout.input}) still; expected start = 'rest' or another initial gear")
     paper = None
     if "paper" in raw:
         from twin.io.paper_table import parse_paper_options

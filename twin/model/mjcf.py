@@ -148,7 +148,7 @@ def build_xml(layout: Layout, params: Params, *, gains: Controller, numerics: Nu
     w = out.append
 
     w(f'<mujoco model="{layout.name}">')
-    w(f"  <!-- {layout.description}.")
+    w(f"  <!-- {layout.description.replace('--', '- -')}.")
     w(f"       Generated from layout.toml by `python -m twin model {layout.name} --write`; do not edit by hand.")
     w("       Units SI (m, kg, kg m^2, N m, rad). Minimum MuJoCo version: 3.3.1 (tested on 4.0). -->")
     w('  <compiler angle="radian" autolimits="true"/>')

@@ -63,13 +63,14 @@ def traces(result: RunResult, rate_hz: float) -> Traces:
 
 
 def gear_ratios(scenario: Scenario) -> dict[str, float]:
-    """Input over output speed of every one-degree-of-freedom gear of the model."""
+    """Input over output speed of every one-degree-of-freedom gear of the model in which both
+    turn (a gear that holds the output or the input, a parking lock, has no ratio: left out, as
+    ``twin gears`` shows it)."""
+    from twin.model.gears import gear_table
+
+    turning = {g.name for g in gear_table(scenario.layout, scenario.spec.params).gears if g.ratio is not None}
     red = build_reduced(scenario.layout, scenario.spec.params)
-    out = {}
-    for g in scenario.layout.gears:
-        if red.gear_dof(g) == 1:
-            out[g] = red.gear_ratio(g)
-    return out
+    return {g: red.gear_ratio(g) for g in scenario.layout.gears if g in turning and red.gear_dof(g) == 1}
 
 
 def resolved_parameters(scenario: Scenario) -> dict:
