@@ -77,8 +77,9 @@ def sweep_tasks(plan: SweepPlan) -> list[Task]:
 
 
 def pareto_front(x: Sequence, y: Sequence) -> list[int]:
-    """The indices of the points no other point betters in both (both minimized; a point with a
-    missing or non-finite value takes no part), ordered by x."""
+    """The indices of the points no other point dominates, as good in both and better in one (both
+    minimized; equal points are kept together; a point with a missing or non-finite value takes
+    no part), ordered by x."""
     pts = sorted((float(a), float(b), i) for i, (a, b) in enumerate(zip(x, y))
                  if a is not None and b is not None and math.isfinite(a) and math.isfinite(b))
     front: list[int] = []
