@@ -165,3 +165,28 @@ capacity_Nm = [0.0, 8.0, 0.0]
     assert event["peak_holding_Nm"] <= event["static_capacity_Nm"] * (1 + 1e-9)
     (line,) = [w for w in result.warnings if w.startswith("C_ru1 (commanded at 1 s) broke away")]
     assert f"its static capacity of {profile:.4g} N m" in line
+
+
+def test_friction_that_does_positive_work_is_said_with_its_total():
+    # the worst step names where; the total over every step over says how much (a clutch slipping
+    # the wrong way for many steps gains far more than its worst step shows)
+    fr = {"ok": False, "max_excess_work_J": 0.0034, "worst": {"clutch": "C", "t_s": 0.2, "work_J": 0.0034},
+          "steps_over": 4000, "positive_work_J": {"C": 66.0}}
+    (line,) = run_warnings({}, {"status": "fail", "locks": [], "friction": fr}, 1.0)
+    assert "the friction of C did 0.0034 J of positive work in the step at 0.2 s (4000 step(s) in all: C 66 J)" in line
+
+
+def test_a_negative_capacity_given_past_the_checks_fails_the_energy_check_with_its_whole_gain():
+    # a spec built in code skips the scenario's checks: a capacity of -6 N m pushes the slip on
+    # instead of stopping it; every step of it is positive work, summed in positive_work_J
+    from dataclasses import replace
+
+    spec = load_scenario("paper_upshift").spec
+    (clutch,) = [c.name for c in spec.layout.clutches if c.name in spec.layout.gears[spec.shifts[0].to]]
+    cap = spec.layout.clutch(clutch).capacity
+    result = run(replace(spec, params=spec.params.replace(**{cap: -6.0}), duration_s=spec.shifts[0].t_s + 0.3))
+    fr = result.energy_check["friction"]
+    assert result.energy_check["status"] == "fail" and not fr["ok"] and fr["steps_over"] > 100
+    (eng,) = [e for e in result.clutch_events[clutch] if e["command_s"] is not None]
+    # the clutch report's slip energy is the friction's work taken as loss: here all of it a gain
+    assert fr["positive_work_J"][clutch] == pytest.approx(-eng["slip_energy_J"], rel=0.01)

@@ -143,9 +143,14 @@ def energy_check(bank: ClutchBank, qvel: np.ndarray, f_applied: np.ndarray, M: n
     excess = work - allowed
     k_worst, i_worst = np.unravel_index(int(np.argmax(excess)), excess.shape) if excess.size else (0, 0)
     worst = float(excess[k_worst, i_worst]) if excess.size else 0.0
+    bad = excess > 0.0
     friction = {"max_excess_work_J": worst, "ok": bool(worst <= 0.0),
                 "worst": {"clutch": bank.names[i_worst], "t_s": k_worst * h,
-                          "work_J": float(work[k_worst, i_worst])} if excess.size else None}
+                          "work_J": float(work[k_worst, i_worst])} if excess.size else None,
+                # how many steps were over, and the positive work of every clutch with one, in all
+                "steps_over": int(bad.sum()),
+                "positive_work_J": {bank.names[i]: float(work[work[:, i] > 0, i].sum())
+                                    for i in range(excess.shape[1]) if bad[:, i].any()} if excess.size else {}}
     ok = friction["ok"] and all(x["ok"] for x in locks)
     return {
         "status": "ok" if ok else "fail",
@@ -220,8 +225,11 @@ def run_warnings(events: dict[str, list[dict]], energy: dict, duration_s: float)
                  f"{x['tolerance_J']:.3g} J)" for x in bad[:3]]
         fr = energy["friction"]
         if not fr["ok"]:
+            total = fr.get("positive_work_J", {})
+            extra = (f" ({fr['steps_over']} step(s) in all: " + ", ".join(f"{c} {w:.4g} J" for c, w in total.items())
+                     + ")") if fr.get("steps_over", 0) > 1 else ""
             parts.append(f"the friction of {fr['worst']['clutch']} did {fr['worst']['work_J']:.4g} J of positive "
-                         f"work in the step at {fr['worst']['t_s']:.6g} s")
+                         f"work in the step at {fr['worst']['t_s']:.6g} s{extra}")
         dl = energy.get("drive_limit", {"ok": True})
         if not dl["ok"]:
             parts.append(f"the drive's torque limit cut up to {dl['max_cut_Nm']:.4g} N m from the torque of "
