@@ -96,6 +96,8 @@ def _layout_text(old: str, new: str) -> str:
     ('air_density_kg_m3 = 1.2', 'air_density_kg_m3 = nan', "vehicle.air_density_kg_m3"),
     ('grade_percent = 0.0', 'grade_percent = 0.0\ngrade_rad = 0.1', "vehicle.grade_percent"),
     ('grade_percent = 0.0', 'grade_rad = 2.0', "vehicle.grade_rad"),
+    ('grade_percent = 0.0', 'grade_percent = 1e20', "vehicle.grade_percent"),    # atan rounds it to 90 degrees
+    ('grade_percent = 0.0', 'grade_percent = -1e20', "vehicle.grade_percent"),
     ('wheel_inertia_kg_m2 = 5.0', 'wheel_inertia_kg_m2 = -5.0', "vehicle.wheel_inertia_kg_m2"),
     ('[vehicle]', '[vehicel]', "vehicel"),
 ])

@@ -211,3 +211,28 @@ def test_a_steady_start_with_a_vehicle_is_steady(tmp_path):
     assert torque[0] == pytest.approx(hand, rel=1e-6)
     assert torque[-1] == pytest.approx(hand, rel=1e-3)
     assert np.abs(torque - hand).max() < 2e-2 * hand
+
+
+def test_a_steady_start_no_drive_could_hold_is_warned_under_a_torque_profile_too(tmp_path):
+    # a 100 % grade at 10 m/s asks r (m g (c_rr cos + sin) + drag) = 0.3 (1500 g 0.7156 + 42) =
+    # 3171 N m of the drive (ratio 1 through K), against a 1000 N m limit: with [drive] the run
+    # starts from that state's speeds and twists and says no drive could hold it
+    sc = _scenario(tmp_path, _CLUTCH, f"""
+[run]
+duration_s = 0.02
+initial_gear = "drive"
+start = "steady"
+[controller]
+set_speed_rpm = {10.0 / 0.3 * 30 / math.pi}
+torque_limit_Nm = 1000.0
+[load]
+torque_Nm = 0.0
+[drive]
+t_s = [0.0]
+torque_Nm = [0.0]
+""", grade="grade_percent = 100.0")
+    hand = 0.3 * (1500.0 * G * (0.012 + 1.0) / math.sqrt(2.0) + 0.5 * 1.2 * 0.7 * 10.0 ** 2)
+    (line,) = [w for w in run(sc.spec).warnings if w.startswith("start = 'steady'")]
+    needed = float(line.split(" needs ")[1].split(" N m")[0])
+    assert needed == pytest.approx(hand, rel=1e-3), line
+    assert "no drive could hold it" in line and "(0 N m at t = 0)" in line

@@ -75,6 +75,10 @@ def read_vehicle(table: Any, where: str, base: Vehicle | None = None) -> Vehicle
     values = {k: float(v) for k, v in table.items() if k not in ("source", "grade_percent")}
     if "grade_percent" in table:
         values["grade_rad"] = math.atan(float(table["grade_percent"]) / 100.0)
+        if not abs(values["grade_rad"]) < math.pi / 2:   # atan of a huge percentage rounds to a vertical road
+            raise TwinInputError(where, f"{VEHICLE_TABLE}.grade_percent", f"expected a grade whose angle is inside "
+                                 f"+-90 degrees, got {table['grade_percent']!r} % (atan rounds it to "
+                                 f"{math.degrees(values['grade_rad']):g} degrees)")
     if base is None:
         return Vehicle(source=str(table["source"]), **values)
     return replace(base, **values)

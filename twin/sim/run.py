@@ -224,10 +224,17 @@ def _run(spec, reduced, model, plant, d, warned, task, fast_path, lean_steps) ->
     if spec.start == "steady":
         v0, torque0, f_rest = _steady(reduced, spec)
         lo, hi = ctrl.torque_range
-        if spec.open_loop_torque is None and not lo <= torque0 <= hi:
-            start_warnings.append(f"start = 'steady': holding the set speed in {spec.initial_gear} needs "
-                                  f"{torque0:.4g} N m of the drive, outside its range {lo:g} to {hi:g} N m; the run "
-                                  "starts saturated and cannot hold the set speed")
+        if not lo <= torque0 <= hi:
+            if spec.open_loop_torque is None:
+                start_warnings.append(f"start = 'steady': holding the set speed in {spec.initial_gear} needs "
+                                      f"{torque0:.4g} N m of the drive, outside its range {lo:g} to {hi:g} N m; the run "
+                                      "starts saturated and cannot hold the set speed")
+            else:
+                u0 = float(spec.open_loop_torque.at(np.zeros(1))[0])
+                start_warnings.append(f"start = 'steady': the steady state at the set speed in {spec.initial_gear} "
+                                      f"needs {torque0:.4g} N m of the drive, outside its range {lo:g} to {hi:g} N m; "
+                                      f"the run starts from its speeds and shaft twists with the drive's own torque "
+                                      f"({u0:.4g} N m at t = 0), and no drive could hold it")
         if spec.start_torque_Nm is not None:   # an open-loop drive's own torque at the start (not the steady one)
             torque0 = spec.start_torque_Nm
         q0 = shaft_positions(reduced, spec, v0, torque0, f_rest)
