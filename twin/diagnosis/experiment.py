@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.diagnosis.measurement import Sampling, check_filter, prior_for, sampling_for
+from twin.diagnosis.measurement import GAIN_SIGMA, Sampling, check_filter, prior_for, sampling_for
 from twin.errors import TwinInputError
-from twin.io.recording import Recording, read_recording
+from twin.io.recording import Recording, parse_number, read_recording
 from twin.io.scenario import Scenario, check_operating_point, documented_controller
 from twin.sim.spec import DriveTorque, RunSpec
 from twin.units import rad_s_from_rpm
@@ -63,6 +63,7 @@ def experiment(scenario: Scenario, recording_path: str | Path, drive: str = "con
         return metadata_latency(rec, key, where)
 
     _check_output_units(scenario, rec, where)
+    check_shift_times(scenario, rec, where)
     channels = tuple(c for c in CHANNELS if c in rec.channels)
     if drive == "torque":
         # the torque read at t was applied at t - latency
@@ -86,6 +87,19 @@ START_WINDOW_S = 0.02
 # well under 1%; a PI from rest is far from it for the first 100 ms).
 START_RTOL = 0.25
 START_MIN_RPM = 5.0
+# ... and a steady start the set speed within this share: the rig's speed loop holds it, so what a
+# recording can show beyond is its speed sensor's gain error, here up to three sigmas of its
+# prior (twin.diagnosis.measurement.GAIN_SIGMA); a wrong set speed in the header is more
+STEADY_RTOL = 3 * GAIN_SIGMA
+# A shift cannot show before its command: over the RATIO_LEAD_S before each commanded shift (or
+# half the time since the one before, if less) the recorded speed ratio, averaged over
+# RATIO_SMOOTH_S, stays within RATIO_RTOL of the gear the run is in then.
+RATIO_LEAD_S = 0.2
+RATIO_SMOOTH_S = 0.02
+RATIO_RTOL = 0.05
+# A recorded load column must average the metadata's load within this share, or this much.
+LOAD_RTOL = 0.05
+LOAD_MIN_NM = 0.05
 
 
 def metadata_latency(rec: Recording, key: str, where: str) -> float:
@@ -93,7 +107,7 @@ def metadata_latency(rec: Recording, key: str, where: str) -> float:
     finite, >= 0 and shorter than the recording."""
     text = rec.meta.extra.get(key, "0")
     try:
-        value = float(text)
+        value = parse_number(text)   # not float(): it reads '0_002' as 2
     except ValueError:
         raise TwinInputError(where, f"metadata {key}", f"expected a latency in s, got {text!r}") from None
     span = float(rec.time_s[-1] - rec.time_s[0])
@@ -112,9 +126,14 @@ def check_metadata(scenario: Scenario, rec: Recording, where: str) -> None:
     if len(meta.shift_command_s) != len(spec.shifts):
         raise TwinInputError(where, "metadata shift_command_s",
                              f"expected {len(spec.shifts)} shift time(s), as scenario {scenario.path} has, "
-                             f"got {len(meta.shift_command_s)}")
+                             f"got {len(meta.shift_command_s)}"
+                             + (f" ({', '.join(f'{t:g}' for t in meta.shift_command_s)} s)" if meta.shift_command_s else ""))
     window = scenario.comparison_window_s
     t0, t1 = float(rec.time_s[0]), float(rec.time_s[-1])
+    if t0 >= spec.duration_s - window:
+        raise TwinInputError(where, "time_s", f"the recording starts at {t0:g} s, after the scenario's run of "
+                             f"{spec.duration_s:g} s; expected times from the experiment's start (t = 0 at the "
+                             "start of the scenario's run)")
     last = None
     for t in meta.shift_command_s:
         if not (max(t0, 0.0) < t < min(t1, spec.duration_s) - window):
@@ -134,21 +153,64 @@ def check_metadata(scenario: Scenario, rec: Recording, where: str) -> None:
                              f"([run] duration_s)")
     for key in ("speed_latency_s", "torque_latency_s"):
         metadata_latency(rec, key, where)
+    if "load_torque_Nm" in rec.channels:   # a measured load is not compared: it must be the metadata's
+        mean = float(np.mean(rec.channels["load_torque_Nm"]))
+        if abs(mean - meta.load_torque_Nm) > max(LOAD_RTOL * abs(meta.load_torque_Nm), LOAD_MIN_NM):
+            raise TwinInputError(where, "metadata load_torque_Nm", f"the recording's load_torque_Nm column averages "
+                                 f"{mean:.4g} N m, the metadata says {meta.load_torque_Nm:g} N m; expected the load "
+                                 "the rig held (the twin applies the metadata's load; the column is not compared)")
     first = rec.input_speed_rpm[rec.time_s <= t0 + START_WINDOW_S]
     start_rpm = float(np.median(first))
     set_rpm = meta.set_speed_rpm
     expected = 0.0 if spec.start == "rest" else set_rpm
-    tol = max(START_RTOL * abs(set_rpm), START_MIN_RPM)
+    tol = max((START_RTOL if spec.start == "rest" else STEADY_RTOL) * abs(set_rpm), START_MIN_RPM)
     if spec.start != "rest" and abs(start_rpm + set_rpm) <= tol < abs(start_rpm - set_rpm):
         raise TwinInputError(where, "metadata set_speed_rpm", f"the set speed {set_rpm:g} rpm is of the opposite sign "
                              f"to the recording's speed at its start ({start_rpm:.4g} rpm); expected a set speed "
                              "of the sign the input turns with")
+    if spec.start != "rest" and abs(start_rpm - set_rpm) > tol and abs(start_rpm) > tol:
+        raise TwinInputError(where, "metadata set_speed_rpm", f"the recording starts at {start_rpm:.4g} rpm and the "
+                             f"scenario {scenario.path} in steady gear at the set speed, {set_rpm:g} rpm"
+                             + (f", {abs(start_rpm - set_rpm) / abs(set_rpm):.1%} off (more than {STEADY_RTOL:.0%})"
+                                if set_rpm else "") + "; expected the set speed the rig held")
     if abs(start_rpm - expected) > tol:
         state = "at rest" if spec.start == "rest" else f"in steady gear at the set speed {set_rpm:g} rpm"
         other = "steady" if spec.start == "rest" else "rest"
         raise TwinInputError(where, "column input_speed_rpm",
                              f"the recording starts at {start_rpm:.4g} rpm, the scenario {scenario.path} {state}; "
                              f"expected a scenario whose run starts as the recording does (run.start = '{other}')")
+
+
+def check_shift_times(scenario: Scenario, rec: Recording, where: str) -> None:
+    """Raise TwinInputError where the recording's speed ratio has left the gear the run is in before
+    a shift is commanded (the metadata's shift times are not the recording's: a shift cannot show
+    before its command). Gears without one ratio, and a standing output, are passed over."""
+    from twin.model.reduced import build_reduced
+
+    spec, meta = scenario.spec, rec.meta
+    red = build_reduced(scenario.layout, spec.params)
+    t, w_in, w_out = rec.time_s, rec.input_speed_rpm, rec.output_speed_rpm
+    n = max(1, int(round(RATIO_SMOOTH_S * meta.sample_rate_hz)))
+    kernel = np.ones(n) / n
+    w_in_s, w_out_s = np.convolve(w_in, kernel, "same"), np.convolve(w_out, kernel, "same")
+    gear, prev = spec.initial_gear, max(float(t[0]), 0.0)
+    for t_cmd, shift in zip(meta.shift_command_s, spec.shifts):
+        try:
+            ratio = red.gear_ratio(gear)
+        except ValueError:   # neutral, a tie-up
+            ratio = None
+        lead = min(RATIO_LEAD_S, 0.5 * (t_cmd - prev))
+        sel = (t >= t_cmd - lead + RATIO_SMOOTH_S) & (t <= t_cmd - RATIO_SMOOTH_S)
+        moving = np.abs(w_out_s[sel]) > START_MIN_RPM
+        if ratio is not None and moving.sum() > n:
+            seen = w_in_s[sel][moving] / w_out_s[sel][moving]
+            off = np.abs(seen / ratio - 1.0)
+            if np.median(off) > RATIO_RTOL:
+                raise TwinInputError(where, "metadata shift_command_s",
+                                     f"the recording's speed ratio is {np.median(seen):.4g} over the {lead * 1e3:.0f} ms "
+                                     f"before the shift commanded at {t_cmd:g} s, not {gear}'s {ratio:.4g}: it has "
+                                     "shifted before its command; expected the shift times of the recording")
+        gear, prev = shift.to, t_cmd
 
 
 def _check_output_units(scenario: Scenario, rec: Recording, where: str) -> None:

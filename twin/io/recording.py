@@ -354,6 +354,9 @@ def _parse_meta(where: str, lines: list[tuple[int, str]]) -> RecordingMeta:
                 raise TwinInputError(where, "metadata shift_command_s",
                                      f"expected comma-separated times in s (e.g. '3.675' or '1.0, 3.675', empty for "
                                      f"none), got {shift_text!r}") from None
+    if re.search(r"\d,\d", shift_text) and any(b <= a for a, b in zip(shifts, shifts[1:])):
+        raise TwinInputError(where, "metadata shift_command_s", f"expected comma-separated times in s with a "
+                             f"decimal point (e.g. '2.0, 4.0'), got {shift_text!r}: a decimal comma?")
     return RecordingMeta(
         sample_rate_hz=_parse_float(where, "sample_rate_hz", values["sample_rate_hz"]),
         shift_command_s=tuple(shifts),
