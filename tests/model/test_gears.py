@@ -266,3 +266,22 @@ def test_a_steady_start_in_a_gear_that_holds_the_input_is_refused(tmp_path):
     with pytest.raises(TwinInputError) as exc:
         parse_scenario(table, str(tmp_path / "hold.toml"))
     assert exc.value.field == "run.start" and "holds the input" in str(exc.value)
+
+
+def test_finding_every_gear_of_too_many_clutches_is_refused_before_the_search(tmp_path, monkeypatch):
+    # 17 clutches: 2^17 combinations (16 took about 8 s); refused before any search, naming gears
+    import twin.io.layouts as layouts
+    from twin.model.gears import MAX_FIND_CLUTCHES
+
+    def no_search(*args):
+        raise AssertionError("the search ran before the refusal")
+
+    monkeypatch.setattr(layouts, "find_gears", no_search)
+
+    n = MAX_FIND_CLUTCHES + 1
+    body = _FD + "".join(f'[clutches.B{i}]\nkind = "brake"\nmember = "a"\ncapacity = "cap"\n' for i in range(n))
+    path = tmp_path / "layout.toml"
+    path.write_text(_BASE.format(top='gears = "all"', body=body))
+    with pytest.raises(TwinInputError) as exc:
+        load_layout(path)
+    assert exc.value.field == "gears" and f"2^{n}" in str(exc.value)

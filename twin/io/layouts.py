@@ -13,7 +13,7 @@ from twin.io.layout_sets import derived_radii, read_clutches, read_sets
 from twin.io.layout_vehicle import VEHICLE_TABLE, read_shafts, read_vehicle
 from twin.io.outputs import write_text
 from twin.model.controller import Controller
-from twin.model.gears import FIND_ALL, find_gears
+from twin.model.gears import FIND_ALL, MAX_FIND_CLUTCHES, find_gears
 from twin.model.layout import Gear, Layout, Member, Parameter, PlanetarySet, check_params
 from twin.model.mjcf import VEHICLE_BODY, build_xml
 from twin.units import rad_s_from_rpm
@@ -205,6 +205,10 @@ def load_layout(name_or_path: str | Path) -> Layout:
     check_params(layout, layout.nominal(), where)
     check_model_names(layout, where)
     if found:
+        if len(layout.clutches) > MAX_FIND_CLUTCHES:
+            raise TwinInputError(where, "gears", f"gears = \"{FIND_ALL}\" tries every combination of the layout's "
+                                 f"{len(layout.clutches)} clutches (2^{len(layout.clutches)}); expected at most "
+                                 f"{MAX_FIND_CLUTCHES} clutches for it, or a [gears] table naming the gears")
         gears = find_gears(layout, layout.nominal())
         if not gears:
             raise TwinInputError(where, "gears", "no clutch state has one degree of freedom with input and output "

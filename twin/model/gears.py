@@ -22,6 +22,9 @@ from twin.model.layout import Layout, Params
 from twin.model.reduced import build_reduced, matrix_rank, nullspace_svd
 
 FIND_ALL = "all"
+# gears = "all" tries every clutch combination, 2^n of them: 16 clutches take about 8 s, and each
+# more doubles it. A transmission's shift elements are far fewer (a 10-speed automatic has 6).
+MAX_FIND_CLUTCHES = 16
 NEUTRAL = "neutral"
 MOVING_RTOL = 1e-9    # a member turns in a gear if its speed exceeds this fraction of the largest
 RATIO_RTOL = 1e-9     # ratios closer than this (relative) are the same ratio
